@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mca.contact_demo import place_on_top
+from hybrid.scenes_demo import place_on_top
 from mca.errors import InputError
 from mca.materials import Material
 from hybrid.lab import packing_3d

@@ -129,9 +129,16 @@ def evaluate(system) -> Snapshot:
 def _pair_geometry(system, pos):
     d = pos[system.pair_j] - pos[system.pair_i]
     if system.periodic is not None:
-        d = d + system.shift
+        d = d + system.shift[:, :3]
     r = np.linalg.norm(d, axis=1)
     return d, r
+
+
+def _rest_offset(system):
+    """(npairs,) δ = r0 − (a_i + a_j) of each linked pair (m; 0 except interface bonds)."""
+    if system.shift.shape[0] == system.n_pairs and system._per_pair_shift:
+        return system.shift[:, 3]
+    return 0.0
 
 
 def energies(system, snap: Snapshot) -> dict:
@@ -152,10 +159,11 @@ def _energies(system, snap: Snapshot) -> dict:
     ka = system.kind[system.pair_i]
     kb = system.kind[system.pair_j]
     _, r = _pair_geometry(system, system.positions)
+    r_s = r - _rest_offset(system)          # the length the central law sees
     a_a, c_a, a_b, c_b = kt[ka, KC.A], kt[ka, KC.C], kt[kb, KC.A], kt[kb, KC.C]
-    q0 = (c_a * a_a + c_b * (r - a_b)) / (c_a + c_b)
+    q0 = (c_a * a_a + c_b * (r_s - a_b)) / (c_a + c_b)
     xa = (q0 - a_a) / a_a
-    xb = (r - q0 - a_b) / a_b
+    xb = (r_s - q0 - a_b) / a_b
     n = system.n
     sumsq = np.bincount(system.pair_i, xa * xa, n) + np.bincount(system.pair_j, xb * xb, n)
     ki = system.kind

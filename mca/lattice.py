@@ -37,13 +37,31 @@ def fill(region, packing: Packing, d: float, origin=None) -> np.ndarray:
         contains = None
     if np.any(hi < lo):
         raise InputError(f"region: upper corner {hi} below lower corner {lo}")
-    o = lo if origin is None else np.asarray(origin, float)
-    pts = lattice_points(packing, d, o - (o - lo), hi)
+    start = lo if origin is None else _lattice_start(packing, d, np.asarray(origin, float), lo)
+    pts = lattice_points(packing, d, start, hi)
+    if origin is not None:
+        pts = pts[np.all(pts >= lo - 1e-9 * d, axis=1)]
     if contains is not None:
         pts = pts[contains(pts)]
     if len(pts) == 0:
         raise InputError(f"region {region!r} holds no automaton of size d={d}: make d smaller")
     return pts
+
+
+def _lattice_start(packing: Packing, d: float, origin: np.ndarray, lo: np.ndarray) -> np.ndarray:
+    """A point of the lattice through ``origin`` at or below ``lo`` on every filled axis.
+
+    The packings' cell rows are lower-triangular (row k has no component beyond k), so
+    whole cells are stepped off axis by axis from the last: stepping along row k leaves the
+    axes above k unchanged. Axes beyond the packing's dimension stay at ``lo``.
+    """
+    cell = np.asarray(packing.cell, float) * d
+    p = np.array(origin, float)
+    p[packing.dim:] = lo[packing.dim:]
+    for k in reversed(range(packing.dim)):
+        m = np.ceil((p[k] - lo[k]) / cell[k, k] - 1e-9)
+        p -= m * cell[k]
+    return p
 
 
 @jit
@@ -201,3 +219,93 @@ def _fill_table(pair_i, pair_j, nbr, nbr_pair):
         nbr[j, fill[j]] = i
         nbr_pair[j, fill[j]] = p
         fill[j] += 1
+
+
+INTERFACE_TOLERANCE = 0.2   # default: interface bonds up to ±20 % off a_i + a_j
+
+
+def interface_bonds(pos: np.ndarray, body: np.ndarray, group: np.ndarray, half: np.ndarray,
+                    free_slots: np.ndarray, tol: float = INTERFACE_TOLERANCE):
+    """Linked pairs across the interfaces of bodies of one group (a coating on its substrate).
+
+    Two automata of different bodies with the same ``group`` are candidates when their centre
+    distance r is within ``tol`` of a_i + a_j: |r − (a_i + a_j)| ≤ tol (a_i + a_j). The
+    candidates are accepted nearest first (by |r/(a_i + a_j) − 1|, ties by index), each
+    automaton taking at most ``free_slots`` of them (the bond directions its own packing left
+    empty), so no automaton has more neighbours than its packing's N and the mean strain of
+    mca-model §2 keeps its meaning. Each bond's rest length is its initial distance r0 (the
+    interface is stress-free as built); the kernels see it as the offset r0 − (a_i + a_j).
+
+    Args:
+        pos: (n, 3) centres (m). body: (n,) body index. group: (n,) link group index.
+        half: (n,) half sizes a (m). free_slots: (n,) int, N − (bonds inside the body).
+        tol: relative tolerance (−), 0 < tol < 1.
+
+    Returns:
+        (pair_i, pair_j, r0): int32 (m,), int32 (m,) with i < j, float64 (m,) rest lengths (m);
+        periodic images are not searched (interface bonds across a periodic face are absent).
+    """
+    from scipy.spatial import cKDTree
+    if not 0.0 < tol < 1.0:
+        raise InputError(f"interface_tolerance must be in (0, 1), got {tol}")
+    n = len(pos)
+    empty = (np.zeros(0, np.int32), np.zeros(0, np.int32), np.zeros(0))
+    if n < 2:
+        return empty
+    cut = (1.0 + tol) * 2.0 * float(half.max())
+    cand = cKDTree(pos).query_pairs(cut, output_type="ndarray")
+    if len(cand) == 0:
+        return empty
+    i, j = cand[:, 0], cand[:, 1]
+    keep = (body[i] != body[j]) & (group[i] == group[j]) & (free_slots[i] > 0) & (free_slots[j] > 0)
+    i, j = i[keep], j[keep]
+    r = np.linalg.norm(pos[j] - pos[i], axis=1)
+    dev = np.abs(r / (half[i] + half[j]) - 1.0)
+    ok = dev <= tol
+    i, j, r, dev = i[ok], j[ok], r[ok], dev[ok]
+    lo, hi = np.minimum(i, j), np.maximum(i, j)
+    order = np.lexsort((hi, lo, dev))
+    slots = np.asarray(free_slots, np.int64).copy()
+    take = np.zeros(len(order), bool)
+    for k in order:                          # greedy: nearest first, while both have room
+        a, b = lo[k], hi[k]
+        if slots[a] > 0 and slots[b] > 0:
+            slots[a] -= 1
+            slots[b] -= 1
+            take[k] = True
+    sel = np.flatnonzero(take)
+    sel = sel[np.lexsort((hi[sel], lo[sel]))]
+    return lo[sel].astype(np.int32), hi[sel].astype(np.int32), r[sel].astype(float)
+
+
+def group_connectivity(n_bodies: int, body_group: np.ndarray, body_a: np.ndarray,
+                       body_b: np.ndarray) -> list:
+    """Bodies of a group that no interface bond connects to the rest of it.
+
+    Args:
+        n_bodies: number of bodies. body_group: (n_bodies,) group index of each body.
+        body_a, body_b: (m,) body index of the two ends of each interface bond.
+
+    Returns:
+        list of (group index, [body indices of the pieces not connected to the first body]).
+    """
+    parent = list(range(n_bodies))
+
+    def root(x):
+        while parent[x] != x:
+            parent[x] = parent[parent[x]]
+            x = parent[x]
+        return x
+
+    for a, b in set(zip(np.asarray(body_a).tolist(), np.asarray(body_b).tolist())):
+        parent[root(a)] = root(b)
+    out = []
+    for g in np.unique(body_group):
+        members = np.flatnonzero(body_group == g)
+        if len(members) < 2:
+            continue
+        first = root(int(members[0]))
+        apart = [int(m) for m in members if root(int(m)) != first]
+        if apart:
+            out.append((int(g), apart))
+    return out

@@ -26,16 +26,18 @@ class KernelConfig:
     constraints: bool = False
     external_force: bool = False
     periodic: bool = False
-    external_pressure: float = 0.0
     parallel: bool = True
     contact: bool = False
+    rest_offset: bool = False
+
+    _KEY_WHEN_ON = ("contact", "rest_offset")
 
     def key(self) -> tuple:
-        """The cache key; ``contact`` enters only when on, so a configuration without
-        contacts keeps the key (and the compiled step) it had before contacts existed."""
-        fields = [f for f in self.__dataclass_fields__ if f != "contact"]
+        """The cache key; ``contact`` and ``rest_offset`` enter only when on, so a
+        configuration without them keeps the key it had before they existed."""
+        fields = [f for f in self.__dataclass_fields__ if f not in self._KEY_WHEN_ON]
         key = tuple(getattr(self, f) for f in fields)
-        return key + ("contact",) if self.contact else key
+        return key + tuple(f for f in self._KEY_WHEN_ON if getattr(self, f))
 
 
 @dataclass(frozen=True)
@@ -67,7 +69,8 @@ class Physics:
 def derive_physics(materials, *, rotation="explicit", shear=True, bending=None, damping=0.0,
                    damping_compiled=None,
                    constraints=False, external_force=False, periodic=False, parallel=True,
-                   central_only=False, contact=None, contact_bodies=1) -> Physics:
+                   central_only=False, contact=None, contact_bodies=1,
+                   rest_offset=False) -> Physics:
     """Decide the active effects from the system's contents and the user's choices.
 
     Args:
@@ -83,6 +86,8 @@ def derive_physics(materials, *, rotation="explicit", shear=True, bending=None, 
         contact: unlinked contacts between bodies: None = decide (on when at least two
             bodies are not one linked group), True/False = forced by the user.
         contact_bodies: how many separately linked bodies (groups) the system has.
+        rest_offset: some linked pairs (interface bonds of a group) have a rest length other
+            than a_i + a_j.
 
     Fracture (bond breaking) is on when a material has a ``strength``; it is bookkeeping
     outside the compiled step (mca.fracture, driven by System.advance), so it adds no
@@ -140,8 +145,11 @@ def derive_physics(materials, *, rotation="explicit", shear=True, bending=None, 
     reasons["fracture"] = ((True, f"material {strong[0].name!r} has strength {strong[0].strength:.3g} Pa "
                                   "(bonds break on the Drucker-Prager / stress-intensity criterion)")
                            if strong else (False, "no material has a strength"))
+    reasons["interface_bonds"] = (bool(rest_offset),
+                                  "bodies of a group bonded across their interface at their initial distance"
+                                  if rest_offset else "every bond has rest length a_i + a_j")
     cfg = KernelConfig(rotation=rotation, shear=shear, bending=bending, viscous_normal=eta_n,
                        viscous_tangential=eta_t, damping=damping_on, constraints=constraints,
                        external_force=external_force, periodic=periodic, parallel=parallel,
-                       contact=contact_on)
+                       contact=contact_on, rest_offset=bool(rest_offset))
     return Physics(cfg, reasons)

@@ -11,12 +11,23 @@ import numpy as np
 from .kernels import kinds as KC
 
 
+def _rest_offset(system):
+    """(npairs,) δ = r0 − (a_i + a_j) of the interface bonds, 0 elsewhere (m).
+
+    Kernel's choice copied: the central law of a bond of rest length r0 is the §3 law at
+    r − δ (the spec defines bonds at a_i + a_j only).
+    """
+    if getattr(system, "_per_pair_shift", False) and system.shift.shape[0] == system.n_pairs:
+        return system.shift[:, 3]
+    return 0.0
+
+
 def mean_strain(system, pos, vel, dt=0.0):
     """ξ̄ (n,) and, for averaged rotation, ω (n, 3) at positions/velocities (n, 3)."""
     kt, kind = system.ktab, system.kind
     i, j = system.pair_i, system.pair_j
-    dx = pos[j] - pos[i] + (system.shift if system.periodic is not None else 0.0)
-    r = np.linalg.norm(dx, axis=1)
+    dx = pos[j] - pos[i] + (system.shift[:, :3] if system.periodic is not None else 0.0)
+    r = np.linalg.norm(dx, axis=1) - _rest_offset(system)
     ai, ci, aj, cj = kt[kind[i], KC.A], kt[kind[i], KC.C], kt[kind[j], KC.A], kt[kind[j], KC.C]
     q0 = (ci * ai + cj * (r - aj)) / (ci + cj)
     n = system.n
@@ -60,15 +71,19 @@ def forces(system, pos, vel, omega, hist, dt):
         omega = om_avg
     elif cfg.rotation == "none":
         omega = np.zeros_like(pos)
-    d = pos[j] - pos[i] + (system.shift if system.periodic is not None else 0.0)
+    d = pos[j] - pos[i] + (system.shift[:, :3] if system.periodic is not None else 0.0)
     r = np.linalg.norm(d, axis=1)
     n = d / r[:, None]
     aa, ca, Ba = kt[ka, KC.A], kt[ka, KC.C], kt[ka, KC.B]
     ab, cb, Bb = kt[kb, KC.A], kt[kb, KC.C], kt[kb, KC.B]
-    qa = (ca * aa + cb * (r - ab) + Ba * xi[i] - Bb * xi[j]) / (ca + cb)
-    qb = r - qa
+    delta = _rest_offset(system)
+    r_s = r - delta                      # the length the central law sees (rest r0 = a_a + a_b + δ)
+    qa = (ca * aa + cb * (r_s - ab) + Ba * xi[i] - Bb * xi[j]) / (ca + cb)
     sig = -ca * (qa - aa) + Ba * xi[i]
-    sig_other = -cb * (qb - ab) + Bb * xi[j]
+    sig_other = -cb * (r_s - qa - ab) + Bb * xi[j]
+    # lever arms: the gap δ shared in proportion to the sizes, q_a + q_b = r (kernel's choice)
+    qa = qa + delta * aa / (aa + ab)
+    qb = r - qa
     assert np.allclose(sig, sig_other, rtol=1e-9, atol=1e-12 * (ca * aa).max())  # equal-stress split
     S = np.minimum(kt[ka, KC.AREA], kt[kb, KC.AREA])
     dv = vel[j] - vel[i]

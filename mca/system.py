@@ -22,7 +22,8 @@ from .kernels import kinds as KC
 from .kernels.step import make_kernels
 from .contacts import ContactList
 from .fracture import BondBreaking, strength_table
-from .lattice import fill, find_bonds, neighbour_table
+from .lattice import (INTERFACE_TOLERANCE, fill, find_bonds, group_connectivity, interface_bonds,
+                      neighbour_table)
 from .materials import Material
 from .packings import get_packing
 from .physics import derive_physics
@@ -40,8 +41,12 @@ class Body:
         d: automaton size (m).
         velocity: (3,) initial velocity (m/s).
         group: bodies sharing a group name are one composite body: their automata are
-            linked across the interface (e.g. a coating bonded to its substrate); None =
-            linked only within this body.
+            linked across the interface (e.g. a coating bonded to its substrate, see
+            lattice.interface_bonds); None = linked only within this body. Every body of a
+            group must share a bond with the rest of it (else InputError). Contacts are not
+            searched between automata of one group: the interface is carried by its bonds.
+        origin: (3,) a lattice point of this body (m); default: the region's lower corner.
+            Places a coating's first layer relative to its substrate's top layer.
     """
 
     name: str
@@ -51,6 +56,7 @@ class Body:
     d: float = 1e-3
     velocity: tuple = (0.0, 0.0, 0.0)
     group: str | None = None
+    origin: tuple | None = None
 
 
 class System:
@@ -69,12 +75,15 @@ class System:
             True/False forces it.
         contact_skin: Verlet skin of the contact list as a fraction of the largest
             automaton size.
+        interface_tolerance: relative distance tolerance of the bonds between bodies of one
+            group (lattice.interface_bonds): |r − (a_i + a_j)| ≤ tol (a_i + a_j).
     """
 
     CONTACT_STRAIN_MARGIN = 0.1   # largest free-surface strain the contact list covers
 
     def __init__(self, bodies, *, rotation="explicit", shear=True, bending=None, periodic=None,
-                 parallel=True, central_only=False, contact=None, contact_skin=0.1):
+                 parallel=True, central_only=False, contact=None, contact_skin=0.1,
+                 interface_tolerance=INTERFACE_TOLERANCE):
         t0 = time.perf_counter()
         if not bodies:
             raise InputError("bodies: at least one body is needed")
@@ -84,7 +93,7 @@ class System:
         pos, body_id, packings = [], [], []
         for b, body in enumerate(self.bodies):
             pk = get_packing(body.packing)
-            pts = fill(body.region, pk, body.d)
+            pts = fill(body.region, pk, body.d, origin=body.origin)
             pos.append(pts)
             body_id.append(np.full(len(pts), b, np.int32))
             packings.append(pk)
@@ -118,9 +127,9 @@ class System:
             for kb, bb in enumerate(self.bodies):
                 given = [m.friction for m in (ba.material, bb.material) if m.friction is not None]
                 self.mu_table[ka, kb] = float(np.mean(given)) if given else 0.0
-        pi, pj, shift = find_bonds(x, link_id, half, self.periodic)
+        pi, pj, shift = self._bonds(x, half, link_id, interface_tolerance)
         self.pair_i, self.pair_j = pi, pj
-        self.shift = np.ascontiguousarray(shift if self.periodic is not None else np.zeros((1, 3)))
+        self.shift = shift
         width = max(pk.coordination for pk in packings)
         self.nbr, self.nbr_pair, self.n_nbr = neighbour_table(n, pi, pj, width)
         npairs = len(pi)
@@ -141,6 +150,8 @@ class System:
         self.damping = 0.0
         self._damping_compiled = False
         self.reference_positions = x.copy()
+        self._x_built = x.copy()
+        self._pairs_built = (self.pair_i.copy(), self.pair_j.copy(), self.shift.copy())
         self.t = 0.0
         self.step_count = 0
         self._history_current = True  # the pair history is at t_n, not t_{n-1}
@@ -152,6 +163,37 @@ class System:
                      "contact_detection": 0.0}
 
     # ------------------------------------------------------------------ construction
+    def _bonds(self, x, half, link_id, tol):
+        """Linked pairs: the packing's bonds inside each body plus the interface bonds
+        between bodies of one group (rest length = initial distance). Returns pair_i, pair_j
+        (sorted by i) and the (npairs, 4) shift table [periodic image (3), rest offset
+        δ = r0 − (a_i + a_j)] — (1, 4) zeros when neither is needed. Refuses a group whose
+        bodies share no bond."""
+        pi, pj, per_shift = find_bonds(x, self.kind, half, self.periodic)
+        coordination = np.array([pk.coordination for pk in self.packings])[self.kind]
+        inside = np.bincount(np.concatenate([pi, pj]), minlength=len(x))
+        ii, ij, r0 = interface_bonds(x, self.kind, link_id, half, coordination - inside, tol)
+        body_group = np.array([link_id[np.flatnonzero(self.kind == b)[0]]
+                               for b in range(len(self.bodies))])
+        for g, apart in group_connectivity(len(self.bodies), body_group, self.kind[ii], self.kind[ij]):
+            names = [self.bodies[b].name for b in apart]
+            group = self.bodies[apart[0]].group
+            raise InputError(f"group {group!r}: bodies {names} share no bond with the rest of the group "
+                             f"(no automata within {tol:.0%} of a_i + a_j across the interface): "
+                             "set Body.origin so the layers meet, or raise interface_tolerance")
+        self.n_interface_bonds = len(ii)
+        self._per_pair_shift = self.periodic is not None or len(ii) > 0
+        if not self._per_pair_shift:
+            return pi, pj, np.zeros((1, 4))
+        shift = np.zeros((len(pi) + len(ii), 4))
+        if self.periodic is not None:
+            shift[:len(pi), :3] = per_shift
+        shift[len(pi):, 3] = r0 - half[ii] - half[ij]
+        pi, pj = np.concatenate([pi, ii]), np.concatenate([pj, ij])
+        order = np.argsort(pi, kind="stable")   # by owner; the packing's bonds keep their order
+        return (np.ascontiguousarray(pi[order], np.int32), np.ascontiguousarray(pj[order], np.int32),
+                np.ascontiguousarray(shift[order]))
+
     def _kind_table(self) -> np.ndarray:
         nk = len(self.bodies)
         ktab = np.zeros((nk, KC.NCOL + nk * KC.NP))
@@ -205,7 +247,8 @@ class System:
 
     @property
     def positions(self) -> np.ndarray:
-        """(n, 3) current centres x^n (m), a live view."""
+        """(n, 3) current centres x^n (m), a live view: the same array before and after
+        ``advance`` (which leaves the state in the buffers it started with)."""
         return self._x[0]
 
     @property
@@ -220,7 +263,8 @@ class System:
 
     @property
     def history(self) -> np.ndarray:
-        """(npairs, 6) pair history [τ (Pa), M (N·m)] at the last completed step, live view."""
+        """(npairs, 6) pair history [τ (Pa), M (N·m)] at the last completed step, live view
+        (a new array after bonds break: re-read it then)."""
         return self._h[0]
 
     @property
@@ -244,7 +288,8 @@ class System:
         return derive_physics(mats, damping=self.damping, damping_compiled=self._damping_compiled, constraints=self.bc_mask.shape[0] == self.n,
                               external_force=self.f_ext.shape[0] == self.n,
                               periodic=self.periodic is not None,
-                              contact_bodies=self.n_link_groups, **self._options)
+                              contact_bodies=self.n_link_groups,
+                              rest_offset=bool(self.n_interface_bonds), **self._options)
 
     def kernels(self):
         """Compiled kernels for the current Physics (built once per configuration)."""
@@ -484,7 +529,7 @@ class System:
         of one body that may touch). Returns the number broken now."""
         snap = diagnostics.evaluate(self)
         rows = [self._h[0]]
-        per_pair_shift = self.periodic is not None and self.shift.shape[0] == self.n_pairs
+        per_pair_shift = self._per_pair_shift
         if per_pair_shift:
             rows.append(self.shift)
         pi, pj, kept, lost = self._fracture.check(self._x[0], self.pair_i, self.pair_j,
@@ -584,6 +629,7 @@ class System:
         dt = self.dt
         k, args = self._args()
         t0 = time.perf_counter()
+        home = (self._x[0], self._v[0], self._w[0], self._h[0])
         done = 0
         cl = self.contacts if k.contact else None
         while done < n_steps:
@@ -623,11 +669,22 @@ class System:
             now = self.step_count + done
             if self._fracture is not None and now % self.FRACTURE_EVERY == 0:
                 self._break_bonds(now, self.t + done * dt)
+        self._back_home(home)
         self.wall["compile+run"] += time.perf_counter() - t0
         self.t += n_steps * dt
         self.step_count += n_steps
         if check:
             self.check_finite()
+
+    def _back_home(self, home) -> None:
+        """After an odd number of steps the state sits in the second of the double buffers:
+        copy it into the arrays the run started with (once per ``advance`` call, O(n)), so
+        ``positions`` etc. stay live views whose identity never changes. A history replaced
+        by bond breaking (new row count) is not a home any more and is left as it is."""
+        for buffers, start in zip((self._x, self._v, self._w, self._h), home):
+            if buffers[0] is not start and buffers[1] is start:
+                start[:] = buffers[0]
+                buffers.reverse()
 
     def check_finite(self) -> None:
         """Raise NumericalError naming the step, the automaton and the likely cause."""
@@ -686,9 +743,80 @@ class System:
         return self.force[np.asarray(indices, np.int64)].sum(axis=0)
 
     # ------------------------------------------------------------------ checkpoint
+    CHECKPOINT_VERSION = 1   # bump when the checkpoint's keys or their meaning change
+
+    def fingerprint(self) -> str:
+        """SHA-256 (hex) of the configuration a checkpoint belongs to: the automata as built
+        (reference positions, kinds, the kind table of sizes/materials/packings, friction),
+        the bodies' materials (with strength and friction), packings, sizes and groups, the
+        initial linked pairs and rest offsets, the options and periodicity."""
+        import hashlib
+        if getattr(self, "_fingerprint", None) is None:
+            h = hashlib.sha256()
+            for a in (self._x_built, self.kind, self.ktab, self._pairs_built[0], self._pairs_built[1],
+                      self._pairs_built[2]):
+                h.update(np.ascontiguousarray(a).tobytes())
+            h.update(np.ascontiguousarray(self.mu_table).tobytes())
+            h.update(repr([(b.material, b.packing, b.d, b.group) for b in self.bodies]).encode())
+            h.update(repr(sorted(self._options.items())).encode())
+            h.update(repr(None if self.periodic is None else self.periodic.tolist()).encode())
+            self._fingerprint = h.hexdigest()
+        return self._fingerprint
+
+    def save_checkpoint(self, path) -> None:
+        """Write :meth:`checkpoint` to ``path`` (numpy .npz, uncompressed), with the format
+        version and the configuration :meth:`fingerprint`. Restores bit-identically with
+        :meth:`load_checkpoint` into a system built from the same bodies and options."""
+        state = self.checkpoint()
+        monitors = state.pop("monitors")
+        arrays = {f"monitor_index:{k}": v[0] for k, v in monitors.items()}
+        arrays.update({f"monitor_log:{k}": v[1] for k, v in monitors.items()})
+        arrays.update({k: np.asarray(v) for k, v in state.items()})
+        with open(path, "wb") as fh:
+            np.savez(fh, checkpoint_version=np.int64(self.CHECKPOINT_VERSION),
+                     fingerprint=np.str_(self.fingerprint()), **arrays)
+
+    def load_checkpoint(self, path) -> None:
+        """Restore the state written by :meth:`save_checkpoint`. InputError naming the file
+        and the key when the file is not a checkpoint, of another format version, or of
+        another configuration (fingerprint)."""
+        try:
+            data = np.load(path, allow_pickle=False)
+        except (OSError, ValueError) as err:
+            raise InputError(f"checkpoint file {str(path)!r}: cannot be read as .npz ({err})") from None
+        with data:
+            state = {k: data[k] for k in data.files}
+        for key in ("checkpoint_version", "fingerprint"):
+            if key not in state:
+                raise InputError(f"checkpoint file {str(path)!r}: key {key!r} missing (not a checkpoint)")
+        version = int(state.pop("checkpoint_version"))
+        if version != self.CHECKPOINT_VERSION:
+            raise InputError(f"checkpoint file {str(path)!r}: key 'checkpoint_version' is {version}, "
+                             f"this code reads version {self.CHECKPOINT_VERSION}")
+        fp = str(state.pop("fingerprint"))
+        if fp != self.fingerprint():
+            raise InputError(f"checkpoint file {str(path)!r}: key 'fingerprint' {fp[:12]}… does not match "
+                             f"this system's configuration {self.fingerprint()[:12]}… (other bodies, "
+                             "materials, packings or options)")
+        monitors = {}
+        for key in list(state):
+            if key.startswith("monitor_index:"):
+                name = key.split(":", 1)[1]
+                monitors[name] = (state.pop(key), state.pop(f"monitor_log:{name}"))
+        state["monitors"] = monitors
+        self.restore(state)
+
     def checkpoint(self) -> dict:
-        """Everything needed to continue the run, as numpy arrays and scalars."""
+        """Everything needed to continue the run bit-identically, as numpy arrays and
+        scalars (:meth:`save_checkpoint` writes it to a file)."""
         return {"positions": self._x[0].copy(), "velocities_half": self._v[0].copy(),
+                "reference_positions": self.reference_positions.copy(),
+                "force": self.force.copy(), "torque": self.torque.copy(),
+                "force_step": self._force_step,
+                "dt_limit": self._dt_limit if self._dt_limit is not None else np.nan,
+                "contact_skin_overruns": self.contact_skin_overruns,
+                "monitors": {name: (idx.copy(), np.array(rows, float).reshape(-1, 4))
+                             for name, (idx, rows) in self._monitors.items()},
                 "omega_half": self._w[0].copy(), "history": self._h[0].copy(),
                 "dissipated": self.diss.copy(), "bc_mask": self.bc_mask.copy(),
                 "bc_vel": self.bc_vel.copy(), "f_ext": self.f_ext.copy(),
@@ -704,7 +832,7 @@ class System:
                "broken_log": self._fracture.history(), "broken_total": self._fracture.total,
                "fracture_energy": self.fracture_energy,
                "broken_pairs": self.broken_pairs}
-        if self.periodic is not None:
+        if self._per_pair_shift:
             out["pair_shift"] = self.shift.copy()
         return out
 
@@ -734,6 +862,18 @@ class System:
             raise InputError(f"checkpoint: it holds {int(state['n'])} automata / {int(state['n_pairs'])} pairs, "
                              f"this system has {self.n} / {self.n_pairs}")
         self._x[0][:] = state["positions"]
+        if "reference_positions" in state:
+            self.reference_positions[:] = state["reference_positions"]
+        if "force" in state:
+            self.force[:] = state["force"]
+            self.torque[:] = state["torque"]
+        if "dt_limit" in state:
+            limit = float(state["dt_limit"])
+            self._dt_limit = None if np.isnan(limit) else limit
+        if "monitors" in state:
+            self._monitors = {str(name): (np.asarray(idx, np.int64), [tuple(row) for row in np.asarray(log, float)])
+                              for name, (idx, log) in state["monitors"].items()}
+        self.contact_skin_overruns = int(state.get("contact_skin_overruns", self.contact_skin_overruns))
         self._v[0][:] = state["velocities_half"]
         self._w[0][:] = state["omega_half"]
         self._h[0][:] = state["history"]
@@ -748,7 +888,7 @@ class System:
         self._history_current = bool(state["history_current"])
         dt = float(state["dt"])
         self._dt = None if np.isnan(dt) else dt
-        self._force_step = -1
+        self._force_step = int(state.get("force_step", -1))
         cl = self.contacts
         if cl is not None:
             if "contact_count" not in state:

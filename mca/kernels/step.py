@@ -103,7 +103,8 @@ def _build(cfg):
     HIST = SHEAR or BENDING
     COL_Q = 9 if USE_OMEGA else 3
     PAIR_WIDTH = COL_Q + 1 + (1 if DISSIPATION else 0)
-    P_EXT = float(cfg.external_pressure)
+    REST_OFFSET = cfg.rest_offset
+    P_EXT = 0.0   # free surfaces are traction-free (mca-model §5 with P_ext = 0)
     par = dict(JIT_FLAGS, parallel=cfg.parallel)
 
     @numba.njit(**par)
@@ -133,6 +134,8 @@ def _build(cfg):
                 r = sqrt(dx * dx + dy * dy + dz * dz)
                 # geometric split (laws.geometric_split) as a multiply-add: ξ⁰ = α + β r
                 col = KC.PAIR_BASE + kj * KC.NP
+                if REST_OFFSET:   # a bond whose rest length is not a_i + a_j (interface)
+                    r -= shift[nbr_pair[i, k], 3]
                 sum_xi += ktab[ki, col + KC.P_XI_ALPHA] + ktab[ki, col + KC.P_XI_BETA] * r
                 if ROT_AVERAGED:
                     dvx = vel[j, 0] - vel[i, 0]
@@ -191,7 +194,7 @@ def _build(cfg):
                 omg[i, 1] = ixy * ax + iyy * ay + iyz * az
                 omg[i, 2] = ixz * ax + iyz * ay + izz * az
 
-    flags = dict(PERIODIC=PERIODIC, SHEAR=SHEAR, USE_OMEGA=USE_OMEGA, BENDING=BENDING,
+    flags = dict(PERIODIC=PERIODIC, REST_OFFSET=REST_OFFSET, SHEAR=SHEAR, USE_OMEGA=USE_OMEGA, BENDING=BENDING,
                  VISC_N=VISC_N, VISC_T=VISC_T, ROT_EXPLICIT=ROT_EXPLICIT,
                  ROT_AVERAGED=ROT_AVERAGED, DISSIPATION=DISSIPATION, DAMPING=DAMPING,
                  CONSTRAINTS=CONSTRAINTS, EXTERNAL=EXTERNAL, CONTACT=CONTACT, COL_Q=COL_Q,

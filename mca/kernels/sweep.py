@@ -48,6 +48,9 @@ from .laws import central_stress, rotate_tangential, rotate_vector
 def bond_vector(pos, i, j, p, shift, periodic):
     """x_j − x_i (+ the pair's periodic image shift, seen from the smaller index), metres.
 
+    ``shift`` (npairs or 1, 4): columns 0..2 the periodic image shift (m), column 3 the rest
+    offset δ = r0 − (a_i + a_j) of an interface bond (m, read by the pair law only).
+
     ``periodic`` is a compile-time constant of the caller; LLVM folds the branch away.
     """
     dx = pos[j, 0] - pos[i, 0]
@@ -145,7 +148,7 @@ def acc_width(use_omega: bool, dissipation: bool) -> int:
     return 3 + (3 if use_omega else 0) + (1 if dissipation else 0)
 
 
-def build_sweep(*, PERIODIC, SHEAR, USE_OMEGA, BENDING, VISC_N, VISC_T, ROT_EXPLICIT,
+def build_sweep(*, PERIODIC, REST_OFFSET, SHEAR, USE_OMEGA, BENDING, VISC_N, VISC_T, ROT_EXPLICIT,
                 ROT_AVERAGED, DISSIPATION, DAMPING, CONSTRAINTS, EXTERNAL, CONTACT, INTEGRATE,
                 RECORD, COL_Q, parallel):
     """``sweep_pass`` and ``halo_pass`` specialised for the flags (closure constants).
@@ -226,8 +229,17 @@ def build_sweep(*, PERIODIC, SHEAR, USE_OMEGA, BENDING, VISC_N, VISC_T, ROT_EXPL
                     # laws.equal_stress_split as multiply-adds with the kind-pair constants
                     q_a = (ktab[ka, col + KC.P_Q_ALPHA] + ktab[ka, col + KC.P_Q_BETA] * r
                            + (B_a * xa - ktab[kb, KC.B] * xi_bar[ib]) * ktab[ka, col + KC.P_INV_CSUM])
+                    if REST_OFFSET:
+                        # an interface bond of rest length r0 = a_a + a_b + δ (shift[p, 3] = δ):
+                        # the law sees r − δ
+                        q_a -= ktab[ka, col + KC.P_Q_BETA] * shift[p, 3]
                     q_b = r - q_a
                     sig = central_stress(q_a, a_a, c_a, B_a, xa)
+                    if REST_OFFSET:
+                        # the contact point keeps q_a + q_b = r (the gap δ shared in proportion
+                        # to the sizes), so the tangential torques stay balanced
+                        q_a += shift[p, 3] * a_a / (a_a + ktab[kb, KC.A])
+                        q_b = r - q_a
                     S = ktab[ka, col + KC.P_AREA]
                     pair_diss = 0.0
                     if VISC_N:

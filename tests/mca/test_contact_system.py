@@ -11,7 +11,7 @@ momentum of each block is constant (no force left between them).
 import numpy as np
 import pytest
 
-from mca.contact_demo import STEEL
+from mca.materials import STEEL
 from mca.kernels import kinds as KC
 from mca.materials import Material
 from mca.shapes import Box
@@ -163,9 +163,9 @@ def test_checkpoint_restores_contact_list_and_history():
 
 @pytest.mark.parametrize("cells", [8, 9])
 def test_sliding_blocks_nearest_cross_pair_is_as_placed(cells):
-    """mca.contact_demo.sliding_blocks puts the nearest cross pair at 0.99 d whatever the
+    """hybrid.scenes_demo.sliding_blocks puts the nearest cross pair at 0.99 d whatever the
     parity of the facing FCC layers (it used to assume offset layers: 0.707 d overlap)."""
-    from mca.contact_demo import sliding_blocks
+    from hybrid.scenes_demo import sliding_blocks
     s = sliding_blocks(cells)
     up = s.body_of == 1
     p = s.positions

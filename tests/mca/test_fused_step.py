@@ -54,6 +54,7 @@ def _close(a, b, scale):
 @pytest.mark.parametrize("material", [STEEL, VISCOUS], ids=["elastic", "viscous"])
 def test_one_step_is_reference_forces_plus_leapfrog(rotation, material):
     s = _composite(rotation, material)
+    assert np.count_nonzero(s.kind[s.pair_i] != s.kind[s.pair_j]) > 0   # interface bonds (20)
     _start(s)
     _blocks(s, 3)
     x, v, w, h = (a.copy() for a in (s.positions, s.half_step_velocities,

@@ -28,6 +28,9 @@ def test_force_pass_matches_reference(rotation, material, rng):
     s = System([Body("a", ((0, 0, 0), (4 * D, 4 * D, 2 * D)), material, "fcc", D, group="g"),
                 Body("b", ((0, 0, 2.5 * D), (4 * D, 4 * D, 4 * D)), SOFT, "fcc", D, group="g")],
                rotation=rotation)
+    # the interface bonds (rest length 1.086 d, not a_i + a_j) are exercised: 18 mixed pairs
+    # (0 before interface bonds existed)
+    assert np.count_nonzero(s.kind[s.pair_i] != s.kind[s.pair_j]) == 18
     _perturbed(s, rng, 0.3 * s.stable_dt())
     omega = s.angular_velocities.copy()
     f_ref, t_ref, h_ref = reference.forces(s, s.positions, s.half_step_velocities, omega, s.history, s.dt)
@@ -75,6 +78,7 @@ def test_kind_pair_constants_reproduce_the_split_laws(rng):
     from mca.kernels.laws import equal_stress_split, geometric_split
     s = System([Body("a", ((0, 0, 0), (2 * D, 2 * D, 2 * D)), STEEL, "sc", D, group="g"),
                 Body("b", ((0, 0, 3 * D), (2 * D, 2 * D, 5 * D)), SOFT, "sc", 1.2 * D, group="g")])
+    assert np.count_nonzero(s.kind[s.pair_i] != s.kind[s.pair_j]) > 0   # 8 interface bonds
     kt = s.ktab
     for ka in (0, 1):
         for kb in (0, 1):

@@ -1,13 +1,14 @@
-"""Demo: a conical tip approaching a slab; contacts found on the engine's positions.
+"""Demo scenes built on the MCA engine (not part of it): a conical tip approaching a slab,
+two sliding blocks, placing one body on another.
 
 Runtime: a few seconds with a warm numba cache (the engine's step compiles once, ~1 min
-cold). The engine has no contact forces yet, so the two bodies move rigidly and the demo
-only exercises detection: the Verlet list (mca.contacts.ContactList) is updated after every
+cold). The tip demo exercises detection only (its bodies are built without contact
+forces in the check): the Verlet list (mca.contacts.ContactList) is updated after every
 step and checked against a brute-force search of the pairs in contact, r_ij ≤ q_ic + q_jc
 with the free-surface contact points q_ic = a_i (1 + ξ̄_i B_i / (2 G_i)) (design/mca-model.md
 §5 with P_ext = 0, B = 2G − K·D).
 
-    python -m mca.contact_demo
+    python -m hybrid.scenes_demo
 """
 from __future__ import annotations
 
@@ -15,12 +16,11 @@ import numpy as np
 
 from mca.contacts import ContactList
 from mca.kernels import kinds as KC
-from mca.materials import Material
+from mca.materials import STEEL
 from mca.reference_contacts import candidate_pairs_reference
 from mca.shapes import Box, Cone
 from mca.system import Body, System
 
-STEEL = Material(K=170e9, G=79e9, rho=7800.0, name="steel")   # design/mca-model.md §8
 
 
 def free_surface_contact_points(system) -> np.ndarray:

@@ -1,8 +1,8 @@
-"""The contact demo on the engine's positions (mca.contact_demo): a cone tip approaching a
+"""The contact demo on the engine's positions (hybrid.scenes_demo): a cone tip approaching a
 slab. The Verlet list, advanced in the chunks its skin allows, must hold every pair in
 contact (r ≤ q_ic + q_jc, brute force) at every chunk end, and must rebuild far less often
 than every step."""
-from mca.contact_demo import run_demo
+from hybrid.scenes_demo import run_demo
 
 
 def test_tip_approach_contacts_found_with_few_rebuilds():
