@@ -40,7 +40,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fem import kernels
+from fem import kernels, subset
 from fem.errors import InputError, NumericalError
 
 LINEAR_GRADIENT_LIMIT = 1e-2
@@ -116,11 +116,25 @@ class ExplicitSolver:
             reference; slow).
         check_every: steps between the energy blow-up and linear-path gradient checks (the
             NaN check runs every step in serial, at least once per ``advance`` under MPI).
+        weight: continuum energy weight w(x) in [0, 1] of an overlap (fem/weights.py):
+            a callable of x (3, k) (m) returning (k,), or (nn,) local nodal values; masses,
+            internal forces, stiffness, stable step, dashpots and energies are weighted.
+            None (default): unweighted, at no cost.
+        weight_floor: smallest nodal weight (default fem.weights.WEIGHT_FLOOR = 1e-6).
+        cell_tags, volume_ids: dolfinx MeshTags of dimension 3 and ``{name: tag}`` of the
+            volume physical groups (e.g. ``TaggedMesh.cell_tags``, ``.volume_ids()``), for
+            ``cells_in`` / ``nodes_in``.
 
     Attributes (public): ``u``, ``v`` dolfinx Functions (m, m/s; v at t - dt/2), ``sigma``
     (nc, 6) cell Cauchy stress (Pa, Voigt xx yy zz yz xz xy), ``t`` (s), ``step``, ``X``
-    (nn, 3) node coordinates (m), ``m`` (3 nn,) lumped mass (kg), ``quality`` (mesh check),
+    (nn, 3) node coordinates (m), ``m`` (3 nn,) lumped mass (kg, weighted if a weight is
+    given), ``weight`` (fem.weights.ContinuumWeight or None), ``quality`` (mesh check),
     ``kinematics`` and ``kinematics_reason``.
+
+    Coupling hooks (one step driven from outside, see ``kick``): ``kick(dt)`` ->
+    ``get_velocities`` / ``get_synchronised_velocities`` / ``get_masses`` ->
+    ``apply_impulses`` or ``set_velocities`` -> ``drift()``; ``step_forces()`` for
+    per-step external nodal forces; ``locate_points`` for the point -> cell map.
 
     Raises:
         InputError: bad arguments, unknown face, degenerate (zero-volume) cell.
@@ -129,7 +143,8 @@ class ExplicitSolver:
     def __init__(self, msh, material: Material, conditions=(), facet_tags=None, face_ids=None,
                  *, kinematics="auto", rayleigh=(0.0, 0.0), initial_stress=None,
                  large_rotations=False, objective=True, updated_geometry=True,
-                 backend="numba", check_every=20):
+                 backend="numba", check_every=20, weight=None, weight_floor=None,
+                 cell_tags=None, volume_ids=None):
         from dolfinx import fem
 
         from fem import bcs, stable
@@ -150,6 +165,8 @@ class ExplicitSolver:
 
         self.V = fem.VectorFunctionSpace(msh, ("Lagrange", 1))
         self._setup_topology()
+        self.cell_tags, self.volume_ids = cell_tags, dict(volume_ids or {})
+        self._setup_weight(weight, weight_floor)
         self.quality = stable.check_cells(self.cells, self.X, self.vol6, self.comm)
         if self.quality["n_slivers"]:
             import warnings
@@ -174,6 +191,11 @@ class ExplicitSolver:
         self.boundary = bcs.build_boundary(self.V, facet_tags, face_ids or {}, conditions,
                                            material.rho, material.vP, material.vS,
                                            self.vertex_to_node, self.X)
+        self._dashpot_c = self.boundary.dashpot_c
+        if self.weight is not None and len(self.boundary.dashpot_nodes):
+            # impedance of the weighted continuum: w rho c (nodal w)
+            self._dashpot_c = (self.boundary.dashpot_c
+                               * self.weight.nodal[self.boundary.dashpot_nodes][:, None, None])
         self.sigma = np.zeros((self.n_cells, 6))
         if initial_stress is not None:
             self.sigma[:] = _voigt(np.broadcast_to(np.asarray(initial_stress, float),
@@ -186,6 +208,10 @@ class ExplicitSolver:
             self._reference = FormPath(self)
         self.t, self.step, self._dt_last = 0.0, 0, 0.0
         self._dash_cache = None
+        self._split = None             # open split step (kick done, drift pending)
+        self._sync = None              # (theta, t) of the integer-level velocity
+        self._step_force = None        # per-step external nodal forces (step_forces())
+        self._impulse = None           # MPI: impulse buffer Function (apply_impulses)
         self._acc = np.zeros(3)        # accumulated works (int, ext, damp) up to level n-1/2
         self._first_half = None        # their first half-step at level 0 (subtracted)
         self._stored = 0.0             # stored elastic energy at the level of f_int
@@ -221,10 +247,30 @@ class ExplicitSolver:
         self.vol6 = kernels.signed_volumes6(self.cells, self.X)   # signed 6 V (m^3)
         self.sign6 = np.sign(self.vol6)
 
+    def _setup_weight(self, weight, floor):
+        """The continuum weight (fem/weights.py) and the per-cell force weights: the kernels'
+        orientation signs scaled by the cell weight (forces and stored energy are linear in
+        it); without a weight the unscaled signs, so the unweighted step is unchanged."""
+        from fem.weights import WEIGHT_FLOOR, continuum_weight
+
+        self.weight = None
+        self._sign6_force = self.sign6
+        if weight is None:
+            return
+        if not self.updated:
+            raise InputError("weight: needs updated_geometry=True (the reference-geometry test "
+                             "path has no weighted force)")
+        self.weight = continuum_weight(self.V, self.cells, self.X, weight,
+                                       WEIGHT_FLOOR if floor is None else floor)
+        self._sign6_force = self.sign6 * self.weight.cell
+
     def _setup_mass(self):
         from fem.forms import lumped_mass
 
-        self._m_vec = lumped_mass(self.V, self.material.rho)
+        rho = self.material.rho
+        if self.weight is not None:
+            rho = rho * self.weight.function[0]
+        self._m_vec = lumped_mass(self.V, rho)
         with self._m_vec.localForm() as ml:      # owned + ghost entries (ghosts up to date)
             self.m = ml.array.copy()
         self.inv_m = 1.0 / self.m
@@ -238,9 +284,13 @@ class ExplicitSolver:
             from fem.forms import stiffness_form
 
             self._K = fpetsc.assemble_matrix(fem.form(stiffness_form(
-                self.V, self.material.K, self.material.G)))
+                self.V, self.material.K, self.material.G, self._weight_ufl())))
             self._K.assemble()
         return self._K
+
+    def _weight_ufl(self):
+        """The weight as a UFL scalar for the weighted forms, or None."""
+        return None if self.weight is None else self.weight.function[0]
 
     # ---------------------------------------------------------------- stable step
     def stable_dt(self, current_geometry: bool = False) -> float:
@@ -272,7 +322,7 @@ class ExplicitSolver:
         geom[:] = saved + self.u.x.array.reshape(-1, 3)[self.geom_to_node]
         try:
             K = fpetsc.assemble_matrix(fem.form(stiffness_form(
-                self.V, self.material.K, self.material.G)))
+                self.V, self.material.K, self.material.G, self._weight_ufl())))
             K.assemble()
         finally:
             geom[:] = saved
@@ -309,7 +359,7 @@ class ExplicitSolver:
             v2 = self._va.reshape(-1, 3) if dt > 0.0 else np.zeros_like(self._x)
             bad, self._stored = kernels.hypoelastic_step_force_blocked(
                 self._cells_u, self._x, v2, dt, self.lmbda, self.mu,
-                self.sign6, self.sigma, fa.reshape(-1, 3), self.objective)
+                self._sign6_force, self.sigma, fa.reshape(-1, 3), self.objective)
             if self.comm.size > 1:
                 _sum_ghosts(f)
         else:
@@ -363,6 +413,8 @@ class ExplicitSolver:
             kernels.viscous_stress(self.cells, self.X, self.u.x.array.reshape(-1, 3),
                                    self.v.x.array.reshape(-1, 3), self.beta, self.lmbda,
                                    self.mu, sv, self.updated)
+            if self.weight is not None:
+                sv *= self.weight.cell[:, None]
             fv.x.array[:] = 0.0
             kernels.internal_force(self.cells, self.X, self.u.x.array.reshape(-1, 3), sv,
                                    fv.x.array.reshape(-1, 3), self.updated, self.lmbda, self.mu)
@@ -379,8 +431,8 @@ class ExplicitSolver:
         if self._dash_cache is None or self._dash_cache[0] != dt:
             b = self.boundary
             mk = self.m[3 * b.dashpot_nodes][:, None, None] * np.eye(3)
-            A = np.linalg.inv(mk * (1 + 0.5 * self.alpha * dt) + 0.5 * dt * b.dashpot_c)
-            B = mk * (1 - 0.5 * self.alpha * dt) - 0.5 * dt * b.dashpot_c
+            A = np.linalg.inv(mk * (1 + 0.5 * self.alpha * dt) + 0.5 * dt * self._dashpot_c)
+            B = mk * (1 - 0.5 * self.alpha * dt) - 0.5 * dt * self._dashpot_c
             self._dash_cache = (dt, A, B)
         return self._dash_cache[1:]
 
@@ -401,20 +453,210 @@ class ExplicitSolver:
         self._check_dt(dt)
         if int(n_steps) < 0:
             raise InputError(f"n_steps: must be >= 0, got {n_steps!r}")
+        if self._split is not None:
+            raise InputError("advance: a split step is open (kick without drift); call drift()")
         serial = self.comm.size == 1
         for _ in range(int(n_steps)):
-            failure = self._step(dt)
-            if failure and self._pending_failure is None:
-                self._pending_failure = failure     # the first report names its step
-            full = self.step % self.check_every == 0
-            # serial: stop at once; MPI: only at collective check points (a rank that
-            # failed alone must not enter a collective the others skip)
-            if full or (serial and (failure or not self._finite)):
-                self._check_health(self._pending_failure, full)
-            if self._output is not None and self.step % self._output.every == 0:
-                self._output.write(self)
+            self._after_step(self._step(dt))
         if not serial and n_steps:
             self._check_health(self._pending_failure, False)   # collective, once per call
+
+    def _after_step(self, failure):
+        """Failure record, health checks and output after a step (fused or split)."""
+        if failure and self._pending_failure is None:
+            self._pending_failure = failure     # the first report names its step
+        full = self.step % self.check_every == 0
+        # serial: stop at once; MPI: only at collective check points (a rank that
+        # failed alone must not enter a collective the others skip)
+        if full or (self.comm.size == 1 and (failure or not self._finite)):
+            self._check_health(self._pending_failure, full)
+        if self._output is not None and self.step % self._output.every == 0:
+            self._output.write(self)
+
+    # ---------------------------------------------------------------- split step (coupling)
+    def kick(self, dt: float) -> None:
+        """First half of one step, for a coupling loop: f_ext^n (loads, held nodal forces and
+        ``step_forces()``), the trial half-step velocity v*^{n+1/2} from the forces of level
+        n, dashpots and imposed velocities. Then the caller may read velocities
+        (``get_velocities``), correct them (``apply_impulses``, ``correct_velocities``,
+        ``set_velocities``) and must call ``drift()``. ``kick`` + ``drift`` without a
+        correction is bit-identical to ``advance(dt, 1)``.
+
+        Raises:
+            InputError: dt invalid or above ``stable_dt()``; a split step already open.
+        """
+        if self._split is not None:
+            raise InputError("kick: the previous split step is still open; call drift() first")
+        self._check_dt(dt)
+        self._kick(dt)
+
+    def drift(self, dt: float | None = None) -> None:
+        """Second half of the step opened by ``kick``: imposed velocities re-applied if the
+        velocities were corrected, u^{n+1} = u^n + dt v^{n+1/2}, energies, f_int^{n+1}, the
+        health checks and output of ``advance``. ``dt``, if given, must be the kick's.
+
+        Raises:
+            InputError: no open split step, or a different dt.
+            NumericalError: as ``advance``.
+        """
+        if self._split is None:
+            raise InputError("drift: no open split step; call kick(dt) first")
+        if dt is not None and dt != self._split[0]:
+            raise InputError(f"drift: dt {dt!r} differs from the kick's {self._split[0]!r}")
+        self._after_step(self._drift())
+        if self.comm.size > 1:
+            self._check_health(self._pending_failure, False)
+
+    def get_velocities(self, nodes, out: np.ndarray) -> np.ndarray:
+        """Half-step velocities of ``nodes`` (k,) into ``out`` (k, 3) (m/s), no allocation:
+        after ``kick`` the trial (or corrected) v^{n+1/2}, otherwise v at t - dt/2."""
+        subset.gather(self._va, nodes, out)
+        return out
+
+    def get_synchronised_velocities(self, nodes, out: np.ndarray) -> float:
+        """Velocities of ``nodes`` at the integer level into ``out`` (k, 3) (m/s); returns
+        that level's time (s): t^n = ``self.t`` after ``kick``, ``self.t - dt`` after a
+        whole step. ``v^n = v^{n-1/2} + theta (v^{n+1/2} - v^{n-1/2})`` with
+        ``theta = dt_old / (dt_old + dt)``: the central-difference value (the mean of the
+        two half steps at constant dt; after a kick it uses the trial v*).
+
+        Raises:
+            InputError: before the first kick.
+        """
+        if self._sync is None:
+            raise InputError("get_synchronised_velocities: no step taken yet")
+        theta, t = self._sync
+        subset.gather_synchronised(self._va, self._v_old, theta, nodes, out)
+        return t
+
+    def get_masses(self, nodes, out: np.ndarray) -> np.ndarray:
+        """Lumped (weighted) nodal masses M̃_I of ``nodes`` into ``out`` (k,) (kg)."""
+        np.take(self.m[0::3], nodes, out=out)
+        return out
+
+    def get_inverse_masses(self, nodes, out: np.ndarray) -> np.ndarray:
+        """Inverse masses per dof of ``nodes`` into ``out`` (k, 3) (1/kg), 0 on dofs with
+        an imposed velocity (fixed, rollers, velocity conditions): a correction there is
+        undone by the constraint, so the coupling must see them as infinitely heavy."""
+        if not hasattr(self, "_inv_m_free"):
+            self._inv_m_free = self.inv_m.copy()
+            self._inv_m_free[self.boundary.prescribed_dofs] = 0.0
+        subset.gather(self._inv_m_free, nodes, out)
+        return out
+
+    def apply_impulses(self, nodes, impulses: np.ndarray) -> None:
+        """Between ``kick`` and ``drift``: add impulses J (k, 3) (N s) to ``nodes`` (k,),
+        ``v += J / M̃``. Booked as the external force ``J / dt_v`` of this step (so
+        ``energies()`` counts their work as external work). Contributions to a node from
+        several entries, or under MPI from several ranks (ghost copies), add up; under MPI
+        the call is collective (ghost sums), without MPI allocation-free.
+
+        Raises:
+            InputError: outside an open split step.
+        """
+        force_per_impulse = self._open_split("apply_impulses")
+        if self.comm.size == 1:
+            subset.apply_impulses(self._va, self._fea, self.inv_m, nodes, impulses,
+                                  force_per_impulse)
+            return
+        from petsc4py import PETSc
+
+        if self._impulse is None:
+            from dolfinx import fem
+
+            self._impulse = fem.Function(self.V)
+        J = self._impulse
+        subset.scatter_add(J.x.array, nodes, impulses)
+        J.vector.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+        J.vector.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
+        subset.apply_impulse_field(self._va, self._fea, self.inv_m, J.x.array,
+                                   force_per_impulse)
+
+    def correct_velocities(self, nodes, dv: np.ndarray) -> None:
+        """Between ``kick`` and ``drift``: ``v += dv`` (k, 3) (m/s) on ``nodes``, booked like
+        ``apply_impulses`` with J = M̃ dv. Under MPI only owned nodes' entries count (a
+        ghost's entry is ignored; its owner's correction is copied to it): collective."""
+        self._set_or_correct("correct_velocities", nodes, dv, add=True)
+
+    def set_velocities(self, nodes, values: np.ndarray) -> None:
+        """Between ``kick`` and ``drift``: ``v = values`` (k, 3) (m/s) on ``nodes``, booked
+        like ``correct_velocities``; the same ownership rule under MPI (collective)."""
+        self._set_or_correct("set_velocities", nodes, values, add=False)
+
+    def _set_or_correct(self, who, nodes, values, add):
+        force_per_impulse = self._open_split(who)
+        if add:
+            subset.correct_velocities(self._va, self._fea, self.m, nodes, values,
+                                      force_per_impulse, self.n_owned_nodes)
+        else:
+            subset.set_velocities(self._va, self._fea, self.m, nodes, values,
+                                  force_per_impulse, self.n_owned_nodes)
+        if self.comm.size > 1:
+            from petsc4py import PETSc
+
+            for f in (self.v, self._f_ext):
+                f.vector.ghostUpdate(addv=PETSc.InsertMode.INSERT,
+                                     mode=PETSc.ScatterMode.FORWARD)
+
+    def _open_split(self, who):
+        if self._split is None:
+            raise InputError(f"{who}: only between kick(dt) and drift()")
+        self._split[3] = True
+        return self._split[2]
+
+    def step_forces(self) -> np.ndarray:
+        """Buffer (nn, 3) of external nodal forces (N) for the next step only: write (or add)
+        into it before ``kick``/``advance``; the step adds it to f_ext (under MPI, entries
+        on ghost nodes are summed into their owners) and zeroes it. Held loads and
+        ``set_nodal_forces`` are unaffected. The first call creates it (collective under
+        MPI: call it on every rank); until then the step has no such term."""
+        if self._step_force is None:
+            from dolfinx import fem
+
+            self._step_force = fem.Function(self.V, name="step_force")
+            self._step_force_a = self._step_force.x.array
+        return self._step_force_a.reshape(-1, 3)
+
+    def _add_step_forces(self):
+        if self.comm.size > 1:
+            from petsc4py import PETSc
+
+            vec = self._step_force.vector
+            vec.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+            vec.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
+        subset.add_and_clear(self._fea, self._step_force_a)
+
+    def locate_points(self, points, **kwargs):
+        """Host cells, node ids and P1 weights of reference points (n, 3) (m); see
+        ``fem.locate.locate_points`` (collective under MPI)."""
+        from fem.locate import locate_points
+
+        return locate_points(self.msh, self.cells, self.X, points, **kwargs)
+
+    def cells_in(self, volume: str) -> np.ndarray:
+        """Owned cell indices (int32) of the volume physical group ``volume``."""
+        from fem.mesh_io import group_cells
+
+        return group_cells(self.cell_tags, self._volume_tag(volume), self.n_cells)
+
+    def nodes_in(self, volume: str) -> np.ndarray:
+        """Local node indices (int32, owned + ghost) of the cells of group ``volume``."""
+        from fem.mesh_io import group_nodes
+
+        dm = self.V.dofmap.list.array.reshape(-1, 4)
+        return group_nodes(self.cell_tags, self._volume_tag(volume), dm)
+
+    def _volume_tag(self, volume):
+        if self.cell_tags is None:
+            raise InputError("volume: the solver was made without cell_tags / volume_ids")
+        if volume not in self.volume_ids:
+            import difflib
+
+            close = difflib.get_close_matches(volume, list(self.volume_ids), n=1)
+            hint = f" (did you mean '{close[0]}'?)" if close else ""
+            raise InputError(f"volume: unknown volume group '{volume}'{hint}; known: "
+                             f"{', '.join(sorted(self.volume_ids)) or 'none'}")
+        return self.volume_ids[volume]
 
     def kinematic_step(self, u_next, dt: float) -> None:
         """Impose the motion of every node for one step: ``u^{n+1} = u_next`` (flat, m) with
@@ -434,18 +676,41 @@ class ExplicitSolver:
         self._compute_internal_force(dt)
 
     def _step(self, dt):
+        self._kick(dt)
+        return self._drift()
+
+    def _kick(self, dt):
+        """Steps 1-3 of the module docstring: f_ext^n, v^{n+1/2}, velocity conditions."""
         t = self.t
         v, vo = self._va, self._v_old
         fi, fe, fv = self._fia, self._fea, self._fva
-        stored_n = self._stored
         self._external_force(t)
+        if self._step_force is not None:
+            self._add_step_forces()
         # variable steps: v lives at half levels, so its increment spans the mean of the
         # previous and the new step (Belytschko, Liu & Moran, box 6.1); equal steps: dt
         dt_v = 0.5 * (self._dt_last + dt) if self._dt_last > 0.0 else dt
         ha = 0.5 * self.alpha * dt_v
-        kernels.velocity_update(v, vo, fi, fe, fv, self.inv_m, dt_v, 1.0 - ha, 1.0 / (1.0 + ha))
+        c_new = 1.0 / (1.0 + ha)
+        kernels.velocity_update(v, vo, fi, fe, fv, self.inv_m, dt_v, 1.0 - ha, c_new)
         self._dashpots(dt_v, v, vo, fi, fe, fv)
         self._impose_velocities(t + 0.5 * dt, v)
+        # (dt, dt_v, force booked per unit impulse (1/s), corrected?)
+        self._split = [dt, dt_v, 1.0 / (dt_v * c_new), False]
+        # integer level t^n: v^n = v^{n-1/2} + theta (v^{n+1/2} - v^{n-1/2}), theta =
+        # dt_old / (dt_old + dt) = (2 dt_v - dt) / (2 dt_v) (1/2 at constant dt)
+        self._sync = ((2.0 * dt_v - dt) / (2.0 * dt_v), t)
+
+    def _drift(self):
+        """Steps 4-6: u^{n+1}, energies, f_int^{n+1}; returns a failure message or None."""
+        dt, dt_v, _, corrected = self._split
+        self._split = None
+        t = self.t
+        v, vo = self._va, self._v_old
+        fi, fe, fv = self._fia, self._fea, self._fva
+        stored_n = self._stored
+        if corrected:                    # imposed velocities win over coupling corrections
+            self._impose_velocities(t + 0.5 * dt, v)
         dt_old = self._dt_last if self._dt_last > 0.0 else dt
         extra = self._constraint_works(dt_v, dt_old, dt, v, vo, fi, fe, fv)
         ke, w, vv = kernels.displacement_update_and_power(
@@ -488,7 +753,7 @@ class ExplicitSolver:
         b, p = self.boundary, self._prescribed
         if not len(b.dashpot_nodes) and not len(p):
             return None
-        return kernels.constraint_works(b.dashpot_nodes, b.dashpot_c, p, v, vo, fi, fe, fv,
+        return kernels.constraint_works(b.dashpot_nodes, self._dashpot_c, p, v, vo, fi, fe, fv,
                                         self.m, self.alpha, dt_v, dt_old, dt,
                                         3 * self.n_owned_nodes, self._f_dash, self._reaction)
 

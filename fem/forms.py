@@ -108,12 +108,14 @@ def linear_stress(u, K: float, G: float):
     return lmbda * ufl.tr(eps) * ufl.Identity(len(u)) + 2.0 * mu * eps
 
 
-def stiffness_form(V, K: float, G: float):
-    """Bilinear stiffness form ``inner(sigma(u), eps(w)) dx`` on vector space ``V`` (UFL)."""
+def stiffness_form(V, K: float, G: float, weight=None):
+    """Bilinear stiffness form ``weight inner(sigma(u), eps(w)) dx`` on vector space ``V``
+    (UFL); ``weight`` a dimensionless UFL scalar (e.g. a P1 coefficient), default none."""
     import ufl
 
     u, w = ufl.TrialFunction(V), ufl.TestFunction(V)
-    return ufl.inner(linear_stress(u, K, G), strain(w)) * ufl.dx
+    density = ufl.inner(linear_stress(u, K, G), strain(w))
+    return (density if weight is None else weight * density) * ufl.dx
 
 
 def mass_form(V, rho):

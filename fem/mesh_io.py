@@ -63,6 +63,14 @@ class TaggedMesh:
         """Local facet indices (int32) of face group ``name`` on this rank."""
         return self.facet_tags.find(self.facet_tag(name))
 
+    def volume_names(self) -> list[str]:
+        """Names of the volume (cell) physical groups, e.g. ``overlap``, ``continuum``."""
+        return [n for n, d in self.dims.items() if d == 3]
+
+    def volume_ids(self) -> dict[str, int]:
+        """Volume group name -> cell tag: the ``volume_ids`` of ``ExplicitSolver``."""
+        return {n: self.names[n] for n in self.volume_names()}
+
     def cells(self, name: str) -> np.ndarray:
         """Local cell indices (int32) of volume group ``name`` on this rank."""
         return self.cell_tags.find(self.names[self.resolve(name, 3)])
@@ -192,3 +200,28 @@ class _null:
 
     def __exit__(self, *exc):
         return False
+
+
+def group_cells(cell_tags, tag: int, n_owned: int) -> np.ndarray:
+    """Owned local cell indices (int32, sorted) carrying physical tag ``tag``.
+
+    Args:
+        cell_tags: dolfinx MeshTags of dimension 3. n_owned: owned cells on this rank
+            (ghost cells, numbered after them, are dropped).
+    """
+    found = np.asarray(cell_tags.find(int(tag)), dtype=np.int32)
+    return found[found < n_owned]
+
+
+def group_nodes(cell_tags, tag: int, cell_nodes: np.ndarray) -> np.ndarray:
+    """Local node (dof-block) indices (int32, sorted, owned and ghost) of the cells carrying
+    ``tag``, owned or ghost cells alike (a node of the group on this rank is found even if
+    only a ghost cell of the group touches it).
+
+    Args:
+        cell_tags: dolfinx MeshTags of dimension 3. cell_nodes: (n_local_cells, 4) P1
+            dofmap of the owned and ghost cells.
+    """
+    found = np.asarray(cell_tags.find(int(tag)), dtype=np.int64)
+    found = found[found < len(cell_nodes)]
+    return np.unique(cell_nodes[found]).astype(np.int32)

@@ -83,14 +83,17 @@ class FormPath:
         return -1
 
     def internal_force(self, sigma6, f):
-        """Assemble ``inner(sigma, grad w) dx`` on the current configuration into Function f
-        (local part, ghosts not yet summed); returns the complementary energy (J)."""
+        """Assemble ``inner(w_c sigma, grad w) dx`` on the current configuration into Function f
+        (local part, ghosts not yet summed; w_c the cell weight, 1 without a weight); returns
+        the (weighted) complementary energy (J)."""
         from dolfinx import fem
 
         s = self.s
         u2 = s.u.x.array.reshape(-1, 3)
         S = _tensor(sigma6)
-        self.sq.x.array[: 9 * s.n_cells] = S.reshape(-1)
+        # continuum weight (fem/weights.py): the cell mean of w multiplies force and energy
+        w = np.ones(s.n_cells) if s.weight is None else s.weight.cell
+        self.sq.x.array[: 9 * s.n_cells] = (w[:, None, None] * S).reshape(-1)
         self._move(u2 if s.updated else 0.0 * u2)
         try:
             f.x.array[:] = 0.0
@@ -101,4 +104,5 @@ class FormPath:
         K = s.lmbda + 2.0 * s.mu / 3.0
         p = np.trace(S, axis1=1, axis2=2) / 3.0
         dev = S - p[:, None, None] * np.eye(3)
-        return float(np.sum(vol * (p * p / (2 * K) + np.einsum("kij,kij->k", dev, dev) / (4 * s.mu))))
+        return float(np.sum(w * vol * (p * p / (2 * K)
+                                       + np.einsum("kij,kij->k", dev, dev) / (4 * s.mu))))
