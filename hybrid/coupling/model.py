@@ -1,0 +1,109 @@
+"""One coupled leapfrog step of a discrete participant and a continuum participant.
+
+Both sides take the same step Δt (the smaller of the two stable steps, times a factor).
+Per step: kick both sides (forces at x_n → trial half-step velocities), solve the ties,
+correct both overlap subsets, drift both sides. With exact multipliers the ties hold to
+round-off after every step, so nothing moves at rest and a uniform strain of the whole
+stays uniform (no ghost forces, when each side's weighted forces are patch-exact).
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from hybrid.coupling.constraint import VelocityTie
+from mca.errors import InputError, NumericalError
+
+
+class CoupledStep:
+    """Drives ``discrete`` and ``continuum`` (``protocol.Participant``) through ``tie``.
+
+    Args:
+        discrete, continuum: participants whose overlap subsets are the tie's rows and
+            columns, in order.
+        tie: ``VelocityTie`` over those subsets.
+        dt_factor: step as a fraction of the smaller stable step (< 1).
+
+    Attributes: ``t`` (s), ``step_count``, ``coupling_work`` (J, Σ of the ties' impulse
+    work: the energy the constraints moved between the sides' kinetic energies),
+    ``wall`` (s per phase: discrete, continuum, coupling).
+    """
+
+    def __init__(self, discrete, continuum, tie: VelocityTie, dt_factor: float = 0.9):
+        if not 0.0 < dt_factor < 1.0:
+            raise InputError(f"dt_factor: must be in (0, 1), got {dt_factor!r}")
+        self.discrete, self.continuum, self.tie = discrete, continuum, tie
+        n_a, n_I = tie.N.shape
+        self._va = np.zeros((n_a, 3))
+        self._vI = np.zeros((n_I, 3))
+        self.dt_factor = float(dt_factor)
+        self.dt = dt_factor * self.stable_dt()
+        self.t, self.step_count, self.coupling_work = 0.0, 0, 0.0
+        self.max_residual = 0.0
+        self.wall = {"discrete": 0.0, "continuum": 0.0, "coupling": 0.0}
+
+    def stable_dt(self) -> float:
+        """The smaller of the two sides' stable steps (s)."""
+        return min(self.discrete.stable_dt(), self.continuum.stable_dt())
+
+    def step(self) -> None:
+        """One coupled step of ``self.dt``."""
+        dt, clock = self.dt, time.perf_counter
+        t0 = clock()
+        self.discrete.kick(dt)
+        t1 = clock()
+        self.continuum.kick(dt)
+        t2 = clock()
+        va = self.discrete.overlap_velocity(self._va)
+        vI = self.continuum.overlap_velocity(self._vI)
+        dva, dvI = self.tie.solve(va, vI)
+        self.coupling_work += self.tie.impulse_work(va, vI)
+        self.discrete.correct_overlap_velocity(dva)
+        self.continuum.correct_overlap_velocity(dvI)
+        t3 = clock()
+        self.discrete.drift(dt)
+        t4 = clock()
+        self.continuum.drift(dt)
+        t5 = clock()
+        self.wall["discrete"] += (t1 - t0) + (t4 - t3)
+        self.wall["continuum"] += (t2 - t1) + (t5 - t4)
+        self.wall["coupling"] += t3 - t2
+        self.t += dt
+        self.step_count += 1
+
+    def advance(self, n_steps: int, check_every: int = 100) -> None:
+        """``n_steps`` coupled steps; the ties' residual is checked every ``check_every``."""
+        for k in range(int(n_steps)):
+            self.step()
+            if (k + 1) % check_every == 0 or k + 1 == n_steps:
+                self._check()
+
+    def _check(self) -> None:
+        va = self.discrete.overlap_velocity(self._va)
+        vI = self.continuum.overlap_velocity(self._vI)
+        g = self.tie.residual(va, vI)
+        if not np.all(np.isfinite(g)):
+            bad = int(np.argmax(~np.isfinite(g).all(axis=1)))
+            raise NumericalError(f"coupling: non-finite velocity at tied automaton #{bad} at "
+                                 f"step {self.step_count} (t = {self.t:.6g} s); likely cause: "
+                                 "a step above the stable limit of one side")
+        scale = max(float(np.max(np.abs(va))) if va.size else 0.0, 1e-300)
+        self.max_residual = max(self.max_residual, float(np.max(np.abs(g))) / scale if g.size else 0.0)
+
+    def energies(self) -> dict:
+        """Weighted energies of both sides (J), the ties' work and their sum ``total``."""
+        d, c = self.discrete.energies(), self.continuum.energies()
+        return {"discrete": d["total"], "continuum": c["total"],
+                "coupling_work": self.coupling_work, "total": d["total"] + c["total"]}
+
+    def checkpoint(self) -> dict:
+        return {"discrete": self.discrete.checkpoint(), "continuum": self.continuum.checkpoint(),
+                "t": self.t, "step_count": self.step_count, "dt": self.dt,
+                "coupling_work": self.coupling_work}
+
+    def restore(self, state: dict) -> None:
+        self.discrete.restore(state["discrete"])
+        self.continuum.restore(state["continuum"])
+        self.t, self.step_count = state["t"], state["step_count"]
+        self.dt, self.coupling_work = state["dt"], state["coupling_work"]
