@@ -96,14 +96,3 @@ class VelocityTie:
         np.negative(self.dv_a, out=self.dv_a)
         np.multiply(self.NT @ self._lam, self.inv_I, out=self.dv_I)
         return self.dv_a, self.dv_I
-
-    def impulse_work(self, v_a_before, v_I_before) -> float:
-        """Work (J) of the last correction: Σ m̃ (v_after² − v_before²)/2 over both sides.
-
-        Exactly zero would mean the ties exchange no energy at the half step; the loop books
-        it as the coupling's energy term so the balance is checked, not assumed.
-        """
-        def part(v0, dv, inv):
-            m = np.divide(1.0, inv, out=np.zeros_like(inv), where=inv > 0)
-            return 0.5 * float(np.sum(m * ((v0 + dv) ** 2 - v0 ** 2)))
-        return part(v_a_before, self.dv_a, self.inv_a) + part(v_I_before, self.dv_I, self.inv_I)

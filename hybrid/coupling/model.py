@@ -1,10 +1,21 @@
-"""One coupled leapfrog step of a discrete participant and a continuum participant.
+"""Coupled leapfrog steps of a discrete participant and a continuum participant.
 
-Both sides take the same step Δt (the smaller of the two stable steps, times a factor).
-Per step: kick both sides (forces at x_n → trial half-step velocities), solve the ties,
+Both sides take the same step Δt (the smaller of the two stable steps, times a factor):
+per step, kick both sides (forces at x_n → trial half-step velocities), solve the ties,
 correct both overlap subsets, drift both sides. With exact multipliers the ties hold to
 round-off after every step, so nothing moves at rest and a uniform strain of the whole
-stays uniform (no ghost forces, when each side's weighted forces are patch-exact).
+stays uniform when each side's weighted forces are patch-exact.
+
+Why one step for both (no substeps of the automata inside a continuum step): in the overlap
+the continuum's elements are about the automaton size, so its stable step there is about
+the automata's and k ≈ 1 anyway. Two multiple-time-step splits were measured on the 1-D
+prototype (tests/hybrid/coupling_mocks.py, h = 4d, k = 4) and neither is fit to ship:
+the impulse split (r-RESPA; continuum force slow, automata and ties fast) leaves a patch-
+test velocity jitter of 0.44 c·ε and energy errors of 3-21 % (λ = 10h-4h), because the
+ghost forces of the two weighted sides cancel only on average over a coarse step; slaving
+the tied automata to the continuum at the coarse step (free automata substepped) is
+unstable (the tied automata's reactions, sampled only at coarse times, alias the free
+automata's fast motion).
 """
 from __future__ import annotations
 
@@ -25,8 +36,7 @@ class CoupledStep:
         tie: ``VelocityTie`` over those subsets.
         dt_factor: step as a fraction of the smaller stable step (< 1).
 
-    Attributes: ``t`` (s), ``step_count``, ``coupling_work`` (J, Σ of the ties' impulse
-    work: the energy the constraints moved between the sides' kinetic energies),
+    Attributes: ``t`` (s), ``step_count``, ``dt`` (s), ``max_residual`` (largest relative tie residual seen by the checks),
     ``wall`` (s per phase: discrete, continuum, coupling).
     """
 
@@ -39,7 +49,7 @@ class CoupledStep:
         self._vI = np.zeros((n_I, 3))
         self.dt_factor = float(dt_factor)
         self.dt = dt_factor * self.stable_dt()
-        self.t, self.step_count, self.coupling_work = 0.0, 0, 0.0
+        self.t, self.step_count = 0.0, 0
         self.max_residual = 0.0
         self.wall = {"discrete": 0.0, "continuum": 0.0, "coupling": 0.0}
 
@@ -49,7 +59,7 @@ class CoupledStep:
 
     def step(self) -> None:
         """One coupled step of ``self.dt``."""
-        dt, clock = self.dt, time.perf_counter
+        dt, clock, w = self.dt, time.perf_counter, self.wall
         t0 = clock()
         self.discrete.kick(dt)
         t1 = clock()
@@ -58,7 +68,6 @@ class CoupledStep:
         va = self.discrete.overlap_velocity(self._va)
         vI = self.continuum.overlap_velocity(self._vI)
         dva, dvI = self.tie.solve(va, vI)
-        self.coupling_work += self.tie.impulse_work(va, vI)
         self.discrete.correct_overlap_velocity(dva)
         self.continuum.correct_overlap_velocity(dvI)
         t3 = clock()
@@ -66,9 +75,9 @@ class CoupledStep:
         t4 = clock()
         self.continuum.drift(dt)
         t5 = clock()
-        self.wall["discrete"] += (t1 - t0) + (t4 - t3)
-        self.wall["continuum"] += (t2 - t1) + (t5 - t4)
-        self.wall["coupling"] += t3 - t2
+        w["discrete"] += (t1 - t0) + (t4 - t3)
+        w["continuum"] += (t2 - t1) + (t5 - t4)
+        w["coupling"] += t3 - t2
         self.t += dt
         self.step_count += 1
 
@@ -92,18 +101,19 @@ class CoupledStep:
         self.max_residual = max(self.max_residual, float(np.max(np.abs(g))) / scale if g.size else 0.0)
 
     def energies(self) -> dict:
-        """Weighted energies of both sides (J), the ties' work and their sum ``total``."""
+        """Weighted energies of both sides (J) and their sum ``total``.
+
+        The ties' forces do no net work (g = 0 after every substep), so ``total`` is the
+        conserved quantity; nothing is booked to balance it.
+        """
         d, c = self.discrete.energies(), self.continuum.energies()
-        return {"discrete": d["total"], "continuum": c["total"],
-                "coupling_work": self.coupling_work, "total": d["total"] + c["total"]}
+        return {"discrete": d["total"], "continuum": c["total"], "total": d["total"] + c["total"]}
 
     def checkpoint(self) -> dict:
         return {"discrete": self.discrete.checkpoint(), "continuum": self.continuum.checkpoint(),
-                "t": self.t, "step_count": self.step_count, "dt": self.dt,
-                "coupling_work": self.coupling_work}
+                "t": self.t, "step_count": self.step_count}
 
     def restore(self, state: dict) -> None:
         self.discrete.restore(state["discrete"])
         self.continuum.restore(state["continuum"])
         self.t, self.step_count = state["t"], state["step_count"]
-        self.dt, self.coupling_work = state["dt"], state["coupling_work"]
