@@ -1,9 +1,11 @@
 """The overlap weight α(x): 1 in the discrete zone, a ramp across the overlap, 0 beyond.
 
 The discrete zone is an axis-aligned box; the overlap is the shell of thickness δ around it
-(clipped to the body). α depends on the distance s from the zone (Euclidean distance to the
-box, 0 inside): linear ``α = 1 − s/δ`` or C¹ ``α = 1 − 3σ² + 2σ³`` with σ = s/δ, both 0 for
-s ≥ δ. The linear ramp is the default: design/coupling.md reports that a C¹ (cubic) ramp
+(clipped to the body), the box [lo − δ, hi + δ] minus the zone — the same shell the mesh
+builder makes (meshes.builders.box_with_cavity). α depends on the distance s from the zone
+measured in the max-norm (s = max over axes of the excess beyond the box, 0 inside), so
+that s = δ is exactly the shell's outer faces, corners included: linear ``α = 1 − s/δ`` or
+C¹ ``α = 1 − 3σ² + 2σ³`` with σ = s/δ, both 0 for s ≥ δ. The linear ramp is the default: design/coupling.md reports that a C¹ (cubic) ramp
 reflects no less and breaks the patch test unless the quadrature samples the automata.
 """
 from __future__ import annotations
@@ -41,10 +43,10 @@ class BoxRamp:
             raise InputError(f"overlap.ramp: expected one of {RAMPS}, got {self.ramp!r}")
 
     def distance(self, x: np.ndarray) -> np.ndarray:
-        """(n,) Euclidean distance (m) of points ``x`` (n, 3) from the zone box (0 inside)."""
+        """(n,) max-norm distance (m) of points ``x`` (n, 3) from the zone box (0 inside)."""
         lo, hi = np.asarray(self.lo, float), np.asarray(self.hi, float)
         excess = np.maximum(np.maximum(lo - x, x - hi), 0.0)
-        return np.sqrt(np.einsum("ij,ij->i", excess, excess))
+        return excess.max(axis=1)
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
         """(n,) weight α in [0, 1] at points ``x`` (n, 3)."""

@@ -1,0 +1,56 @@
+"""Overlap weights of the automata and the set of automata tied to the continuum.
+
+Given the ramp α(x) and the lattice (reference centres X_a, linked pairs (i, j)):
+
+* pair weight w_ab = α at the pair's midpoint (its force, torques and, through the
+  engine's default, its share of the many-body term are scaled by it);
+* mass weight w_a = α(X_a), floored at ``MASS_FLOOR`` so no automaton has zero mass;
+* tied automata: every automaton whose own weight or any of whose pair weights is below 1.
+  An automaton whose bonds all carry weight 1 feels exactly the unweighted forces and is
+  left free; every other one carries a ghost force of the weighting and must be tied, or
+  the patch test fails (the 1-D prototype measured 1.3 % of the bond force on an untied
+  automaton at the zone edge).
+
+With the lattice of ``partition.Layout`` the lowest own weight is d/(2δ) (centres lie d/2
+inside the shell's outer faces), so the floor only guards odd lattices.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+MASS_FLOOR = 0.01   # smallest mass weight (its automata are tied, so they follow the mesh)
+
+
+@dataclass(frozen=True)
+class AutomataWeights:
+    """Weights of n automata with npairs linked pairs.
+
+    Attributes:
+        alpha: (n,) α(X_a).
+        mass: (n,) mass weight max(α, MASS_FLOOR).
+        pair: (npairs,) α at the pair midpoints.
+        tied: (n_t,) int64 indices of the tied automata, ascending.
+        n_floored: automata whose mass weight was raised to the floor.
+    """
+
+    alpha: np.ndarray
+    mass: np.ndarray
+    pair: np.ndarray
+    tied: np.ndarray
+    n_floored: int
+
+
+def automata_weights(ramp, X: np.ndarray, pair_i: np.ndarray, pair_j: np.ndarray) -> AutomataWeights:
+    """Weights and tied set from the ramp and the reference lattice (X (n, 3) m)."""
+    X = np.asarray(X, float)
+    alpha = ramp(X)
+    pair = ramp(0.5 * (X[pair_i] + X[pair_j])) if len(pair_i) else np.zeros(0)
+    below = alpha < 1.0
+    weak = pair < 1.0
+    below[pair_i[weak]] = True
+    below[pair_j[weak]] = True
+    mass = np.maximum(alpha, MASS_FLOOR)
+    return AutomataWeights(alpha, mass, pair, np.flatnonzero(below).astype(np.int64),
+                           int(np.count_nonzero(alpha < MASS_FLOOR)))
