@@ -236,9 +236,16 @@ def face_geometry(V, facet_tags, tag: int, vertex_to_node: np.ndarray, X: np.nda
                         nnt_area=acc[:, 4:10].copy())
 
 
-def _normal_axis(name: str, geo: FaceGeometry) -> int:
-    na = geo.normal_area.sum(axis=0)
-    total = geo.area.sum()
+def _normal_axis(name: str, geo: FaceGeometry, comm, n_owned: int) -> int:
+    """The axis of a plane, axis-aligned face, decided collectively (the same on every rank).
+
+    The face's area and area-weighted normal are summed over the owned nodes and then over
+    the ranks: a rank holding no node of the face must reach the same verdict (and raise, or
+    not, together with the others) rather than decide from its own empty sums.
+    """
+    local = np.concatenate([[geo.area[:n_owned].sum()], geo.normal_area[:n_owned].sum(axis=0)])
+    total_na = comm.allreduce(local, op=_mpi_op("SUM"))
+    total, na = float(total_na[0]), total_na[1:]
     axis = int(np.argmax(np.abs(na)))
     if total <= 0.0 or abs(na[axis]) < (1.0 - 1e-6) * total:
         raise InputError(f"boundary {name!r}: Roller without component needs a plane, "
@@ -286,7 +293,8 @@ def build_boundary(V, facet_tags, face_ids: dict, conditions, rho: float, vP: fl
         if isinstance(cond, Fixed):
             zero.append((3 * nodes[:, None] + np.arange(3)).ravel())
         elif isinstance(cond, Roller):
-            comp = _normal_axis(name, geo) if cond.component is None else int(cond.component)
+            comp = (_normal_axis(name, geo, V.mesh.comm, V.dofmap.index_map.size_local)
+                    if cond.component is None else int(cond.component))
             if comp not in (0, 1, 2):
                 raise InputError(f"boundary {name!r}: component must be 0, 1 or 2, got {comp}")
             zero.append(3 * nodes + comp)

@@ -29,7 +29,12 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-JIT = dict(cache=True, fastmath=True, nogil=True, error_model="numpy")
+#: fast-math without ``nnan``/``ninf``: with them LLVM may assume no NaN and fold the
+#: inverted/non-finite cell test ``not (x > 0)`` into ``x <= 0``, which is false for a
+#: NaN (a NaN cell then went unreported). Reassociation (vectorised sums), contraction
+#: (FMA), reciprocals, approximate functions and the sign of zero stay allowed.
+FASTMATH = {"nsz", "arcp", "contract", "afn", "reassoc"}
+JIT = dict(cache=True, fastmath=set(FASTMATH), nogil=True, error_model="numpy")
 
 #: cells per block (scratch ~ 36 rows of R doubles = 21 KiB: stays in L1)
 B = 64

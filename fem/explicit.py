@@ -345,8 +345,9 @@ class ExplicitSolver:
         c = self.X[self.cells[bad]].mean(axis=0) + u2[self.cells[bad]].mean(axis=0)
         raise NumericalError(
                 f"step {self.step}: cell {bad} (rank {self.comm.rank}) at "
-                f"{np.round(c, 6).tolist()} inverted or degenerate; likely cause: excessive "
-                "distortion (load too large for the mesh) or an unstable time step")
+                f"{np.round(c, 6).tolist()} inverted, degenerate or non-finite; likely cause: "
+                "excessive distortion (load too large for the mesh), an unstable time step or "
+                "a non-finite position/velocity")
 
     def _viscous_force(self):
         """Stiffness-proportional damping force beta K v^{n+1/2} (lagged by half a step)."""
@@ -541,6 +542,9 @@ class ExplicitSolver:
         self.kinematics = "hypoelastic"
         self.kinematics_reason = (f"switched from linear at step {self.step}: displacement "
                                   f"gradient {gradient:.2g} > {AUTO_SWITCH_GRADIENT:g}")
+        if self.backend == "dolfinx" and self._reference is None:
+            from fem.reference import FormPath
+            self._reference = FormPath(self)
         self._compute_internal_force(dt=0.0)
 
     def _likely_cause(self):
@@ -591,17 +595,28 @@ class ExplicitSolver:
     # ---------------------------------------------------------------- checkpoint / coupling
     def state(self) -> dict:
         """Checkpoint (numpy copies, local to this rank): u, v (3 nn,) flat (m, m/s), with v at
-        t - dt/2; sigma (nc, 6) Voigt (Pa); t (s), step; and the energy bookkeeping."""
+        t - dt/2; sigma (nc, 6) Voigt (Pa); x (nn, 3) current positions (m); t (s), step;
+        the path (``kinematics``, its reason, the auto-switch monitor ``max_gradient``), the
+        stable-step eigenvalue in use and the energy bookkeeping: everything the continued
+        run reads, so that a restore reproduces it bit for bit."""
         return dict(u=self.u.x.array.copy(), v=self.v.x.array.copy(), sigma=self.sigma.copy(),
                     x=self._x.copy(),
                     t=self.t, step=self.step, dt_last=self._dt_last,
+                    kinematics=self.kinematics, kinematics_reason=self.kinematics_reason,
+                    max_gradient=self.max_gradient, lam_max=self._lam_max,
                     user_force=self._user_force.copy(), acc=self._acc.copy(),
                     first_half=None if self._first_half is None else self._first_half.copy(),
                     initial_local=getattr(self, "_initial_local", None),
                     energy_level=dict(getattr(self, "_energy_level", {})), e_ref=self._e_ref)
 
     def set_state(self, state: dict) -> None:
-        """Restore a checkpoint from ``state()``; the continued run is bit-identical."""
+        """Restore a checkpoint from ``state()``; the continued run is bit-identical.
+
+        The path is restored too: a state saved on the linear path before an automatic
+        switch to the hypoelastic one is continued on the linear path (and switches again
+        at the same step), one saved after the switch on the hypoelastic path with its
+        stress, also into a freshly built solver.
+        """
         for key in ("u", "v", "sigma"):
             arr = np.asarray(state[key], dtype=float)
             dest = getattr(self, key).x.array if key != "sigma" else self.sigma
@@ -609,6 +624,23 @@ class ExplicitSolver:
                 raise InputError(f"set_state: {key} has shape {arr.shape}, expected {dest.shape}")
             dest[...] = arr
         self.t, self.step, self._dt_last = float(state["t"]), int(state["step"]), state["dt_last"]
+        kin = state.get("kinematics", self.kinematics)
+        if kin not in ("linear", "hypoelastic"):
+            raise InputError(f"set_state: kinematics must be linear or hypoelastic, got {kin!r}")
+        if kin == "linear" and not self._auto and self.kinematics != "linear":
+            raise InputError("set_state: a linear-path state cannot be continued by a solver "
+                             f"forced to kinematics {self.kinematics!r}")
+        if kin == "hypoelastic" and self.kinematics == "linear" and not self._auto:
+            raise InputError("set_state: a hypoelastic-path state cannot be continued by a "
+                             "solver forced to kinematics 'linear'")
+        self.kinematics = kin
+        self.kinematics_reason = state.get("kinematics_reason", self.kinematics_reason)
+        self.max_gradient = float(state.get("max_gradient", self.max_gradient))
+        if "lam_max" in state:
+            self._lam_max = state["lam_max"]
+        if (kin == "hypoelastic" and self.backend == "dolfinx" and self._reference is None):
+            from fem.reference import FormPath
+            self._reference = FormPath(self)
         self._user_force[:] = state["user_force"]
         self._acc = np.array(state["acc"])
         fh = state["first_half"]
@@ -643,42 +675,64 @@ class ExplicitSolver:
         """Velocities of ``nodes`` at t - dt/2 (the latest central-difference level), (k, 3) m/s."""
         return self.v.x.array.reshape(-1, 3)[np.asarray(nodes)].copy()
 
-    def set_nodal_forces(self, nodes, forces) -> None:
+    def set_nodal_forces(self, nodes, forces, ghosts: str = "ignore") -> None:
         """Hold external nodal forces (N) on ``nodes`` (k,) until changed; others keep theirs.
 
-        Under MPI this is collective: a force given on a ghost node is added to its owner's.
-        """
-        self._nodal_forces(nodes, forces, add=False)
+        Under MPI (collective) a node may be held by several ranks; ``ghosts`` says how
+        entries given on ghost nodes (index >= ``n_owned_nodes``) count:
 
-    def add_nodal_forces(self, nodes, forces) -> None:
-        """Add (k, 3) nodal forces (N) to the held external forces (e.g. overlap coupling)."""
-        self._nodal_forces(nodes, forces, add=True)
+        * ``"ignore"`` (default): each node's force is the one its owning rank gives, ghost
+          entries are dropped, so a partner that applies a force on every node a rank holds
+          counts each shared node once;
+        * ``"sum"``: ghost entries are added to the owner's (each contribution counted once
+          wherever it is given), for forces that each rank spreads over the nodes of its own
+          cells.
+
+        Every rank's ghost copies then receive their owner's value. Serial: both are the same.
+        """
+        self._nodal_forces(nodes, forces, add=False, ghosts=ghosts)
+
+    def add_nodal_forces(self, nodes, forces, ghosts: str = "ignore") -> None:
+        """Add (k, 3) nodal forces (N) to the held external forces (e.g. overlap coupling);
+        ``ghosts`` as in ``set_nodal_forces``."""
+        self._nodal_forces(nodes, forces, add=True, ghosts=ghosts)
 
     def clear_nodal_forces(self) -> None:
         """Drop all held external nodal forces."""
         self._user_force[:] = 0.0
 
-    def _nodal_forces(self, nodes, forces, add):
-        from fem.bcs import sum_to_owners
-
-        nodes = np.asarray(nodes, dtype=np.int64)
+    def _nodal_forces(self, nodes, forces, add, ghosts):
+        if ghosts not in ("ignore", "sum"):
+            raise InputError(f"ghosts: expected 'ignore' or 'sum', got {ghosts!r}")
+        nodes = np.asarray(nodes, dtype=np.int64).reshape(-1)
         forces = np.asarray(forces, dtype=float).reshape(len(nodes), 3)
         if not np.all(np.isfinite(forces)):
             raise NumericalError(f"step {self.step}: non-finite coupling force on nodes "
                                  f"{nodes[~np.isfinite(forces).all(axis=1)][:5].tolist()}")
-        contrib = np.zeros((self.n_nodes, 3))
-        np.add.at(contrib, nodes, forces)
-        if self.comm.size > 1:
+        if len(nodes) and (nodes.min() < 0 or nodes.max() >= self.n_nodes):
+            raise InputError(f"nodes: indices must lie in [0, {self.n_nodes}) (local nodes), "
+                             f"got {nodes.min()}..{nodes.max()}")
+        contrib = np.zeros((self.n_nodes, 3))     # per-node sums of the given forces
+        if ghosts == "sum" and self.comm.size > 1:
+            from fem.bcs import sum_to_owners
+
+            np.add.at(contrib, nodes, forces)
+            touched = np.zeros((self.n_nodes, 3))
+            touched[nodes] = 1.0
             contrib = sum_to_owners(self.V, contrib)
+            touched = sum_to_owners(self.V, touched)[: self.n_owned_nodes, 0] > 0.0
+            nodes = np.flatnonzero(touched)
+        else:
+            owned = nodes < self.n_owned_nodes
+            np.add.at(contrib, nodes[owned], forces[owned])
+            nodes = np.unique(nodes[owned])
         f = self._user_force.reshape(-1, 3)
         if add:
-            f += contrib
+            f[nodes] += contrib[nodes]
         else:
-            touched = np.zeros(self.n_nodes, bool)
-            touched[nodes] = True
-            if self.comm.size > 1:
-                touched = sum_to_owners(self.V, np.repeat(touched[:, None], 3, 1).astype(float))[:, 0] > 0
-            f[touched] = contrib[touched]
+            f[nodes] = contrib[nodes]
+        if self.comm.size > 1:
+            self._user_force[:] = _owned_to_ghosts(self.V, self._user_force)
 
     def reaction(self, face: str) -> np.ndarray:
         """Force (N, (3,)) that the constraints / imposed velocities exert on the body through
@@ -752,3 +806,14 @@ def _sum_ghosts(f) -> None:
         return
     f.vector.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
     f.vector.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
+
+
+def _owned_to_ghosts(V, flat: np.ndarray) -> np.ndarray:
+    """Copy of a flat nodal array (3 nn,) whose ghost entries are replaced by their owners'
+    values (collective)."""
+    from dolfinx import fem
+
+    tmp = fem.Function(V)
+    tmp.x.array[:] = flat
+    tmp.x.scatter_forward()
+    return tmp.x.array.copy()

@@ -24,7 +24,8 @@ from numba import njit
 
 from fem import blocked as _blocked
 
-JIT = dict(cache=True, fastmath=True, nogil=True, error_model="numpy")
+# fast-math without nnan/ninf, so that the NaN-aware cell checks survive (fem.blocked)
+JIT = dict(cache=True, fastmath=set(_blocked.FASTMATH), nogil=True, error_model="numpy")
 
 
 @njit(**JIT)

@@ -161,3 +161,73 @@ def test_stable_dt_on_the_deformed_mesh():
         state["u"], state["x"] = u.ravel(), s.X + u
         s.set_state(state)
         assert s.stable_dt(current_geometry=True) / dt0 == pytest.approx(scale ** -0.5, rel=1e-5)
+
+
+def _auto_switching_solver():
+    """Auto path that leaves the linear path at its first check (step 5): a 30 m/s shear
+    velocity on x-min gives displacement gradients ~v/vS = 1e-2 > 1e-3."""
+    conds = [bcs.Fixed("x-max"), bcs.Velocity("x-min", (0.0, 30.0, 0.0))]
+    return _solver(conditions=conds, check_every=5, rayleigh=(1e3, 1e-8))
+
+
+def _snapshot(s):
+    return (s.u.x.array.copy(), s.v.x.array.copy(), s.sigma.copy(), s._f_int.x.array.copy(),
+            s.kinematics, s.energies())
+
+
+def _assert_identical(a, b):
+    for x, y in zip(a[:4], b[:4]):
+        assert np.array_equal(x, y)
+    assert a[4] == b[4] and a[5] == b[5]
+
+
+def test_restore_across_the_automatic_path_switch_is_bit_identical():
+    """Regression (issue 7, item 6): the checkpoint did not hold the path, so a state saved
+    on the linear path and restored after the switch was continued on the hypoelastic path
+    with the zero stress of the linear state: |f_int| = 0 right after the restore against
+    |K u| = 3.3e6 N, and the rerun's u ended 3.8 % (of max |u|) off the uninterrupted run
+    (old code; now 0 and bit-identical)."""
+    dt = 0.8 * _auto_switching_solver().stable_dt()
+    a = _auto_switching_solver()               # uninterrupted
+    a.advance(dt, 40)
+    assert a.kinematics == "hypoelastic" and "step 5" in a.kinematics_reason
+    want = _snapshot(a)
+
+    b = _auto_switching_solver()
+    b.advance(dt, 3)
+    early = b.state()                         # linear path, before the switch
+    b.advance(dt, 17)
+    late = b.state()                          # hypoelastic, after the switch
+    b.advance(dt, 20)
+    b.set_state(early)
+    assert b.kinematics == "linear"
+    k_u = b.stiffness().createVecLeft()
+    b.stiffness().mult(b.u.vector, k_u)
+    assert np.array_equal(b._f_int.x.array, k_u.array)   # f_int = K u on the restored path
+    b.advance(dt, 37)
+    _assert_identical(_snapshot(b), want)
+
+    c = _auto_switching_solver()              # a fresh solver continues the late state
+    c.set_state(late)
+    assert c.kinematics == "hypoelastic"
+    c.advance(dt, 20)
+    _assert_identical(_snapshot(c), want)
+
+
+def test_restore_refuses_a_state_of_the_other_forced_path():
+    lin = _solver(kinematics="linear")
+    hyp = _solver(kinematics="hypoelastic")
+    lin.advance(0.5 * lin.stable_dt(), 2)
+    with pytest.raises(InputError, match="set_state: a linear-path state"):
+        hyp.set_state(lin.state())
+
+
+def test_nodal_force_input_is_checked():
+    s = _solver()
+    with pytest.raises(InputError, match="ghosts: expected"):
+        s.add_nodal_forces([1], [[0.0, 1.0, 0.0]], ghosts="owner")
+    with pytest.raises(InputError, match=r"nodes: indices must lie in \[0, "):
+        s.set_nodal_forces([s.n_nodes], [[0.0, 1.0, 0.0]])
+    s.set_nodal_forces([1, 1], [[0.0, 1.0, 0.0], [0.0, 2.0, 0.0]])   # repeated: summed
+    s.add_nodal_forces([1], [[0.0, 0.5, 0.0]], ghosts="sum")
+    assert s._user_force.reshape(-1, 3)[1].tolist() == [0.0, 3.5, 0.0]

@@ -106,3 +106,46 @@ def test_failure_on_one_rank_stops_all_ranks(tmp_path):
         assert row["outcome"].startswith("NumericalError: step 5"), row
         assert row["step"] == 15, row
     assert any("non-finite velocity at node" in r["outcome"] for r in rows), rows
+
+
+@pytest.fixture(scope="module")
+def partition_rows(tmp_path_factory):
+    """Rows of tests/fem/mpi_partition.py under 2 ranks (one run for both tests)."""
+    if shutil.which("mpirun") is None:
+        pytest.skip("mpirun not available")
+    sys.path.insert(0, str(HERE))
+    from mpirun_util import run_mpirun
+
+    out = tmp_path_factory.mktemp("partition") / "partition.json"
+    run_mpirun([HERE / "mpi_partition.py", out], timeout=120, cwd=HERE.parent.parent)
+    rows = json.loads(out.read_text())
+    assert sorted(r["rank"] for r in rows) == [0, 1]
+    return rows
+
+
+@pytest.mark.mpi
+def test_roller_normal_is_decided_on_all_ranks(partition_rows):
+    """Regression (issue 7, item 7): ``Roller("x-min")`` without a component on a bar split
+    along its length, one rank holding no node of x-min. The axis was decided from
+    rank-local sums: that rank raised alone while the other entered a collective, and the
+    run hung (old code: killed by the timeout after 60 s). Now both agree on x."""
+    rows = partition_rows
+    assert all(r["outcome"] == "ok" for r in rows), rows
+    assert min(r["x_min_nodes"] for r in rows) == 0, rows      # the case under test
+    for r in rows:
+        assert r["roller_components"] == ([0] if r["x_min_nodes"] else []), r
+
+
+@pytest.mark.mpi
+def test_nodal_forces_count_each_shared_node_once(partition_rows):
+    """Regression (issue 7, item 9): every rank applies f_z on every node of y-max it holds
+    (owned + ghost), and spreads 1 N per owned cell over the cell's nodes; the z-momentum
+    must be ``(1.5 N n_nodes + 1 N n_cells) t`` exactly (free in z). Old code (run with
+    ``mpi_partition.py out 0``: an explicit roller component, no "sum" forces): 2.807e-3
+    against 2.600e-3 N s, +7.9 %, the 5 ghost nodes of y-max counted twice. Now equal to
+    round-off (measured 4e-16 relative)."""
+    rows = partition_rows
+    assert sum(r["y_max_ghosts"] for r in rows) > 0, rows        # shared nodes on the face
+    for r in rows:
+        assert r["outcome"] == "ok", r
+        assert r["momentum_z"] == pytest.approx(r["expected_z"], rel=1e-12)
