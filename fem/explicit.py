@@ -888,6 +888,7 @@ class ExplicitSolver:
             if arr.shape != dest.shape:
                 raise InputError(f"set_state: {key} has shape {arr.shape}, expected {dest.shape}")
             dest[...] = arr
+        self._split = self._sync = None     # an open split step is dropped
         self.t, self.step, self._dt_last = float(state["t"]), int(state["step"]), state["dt_last"]
         kin = state.get("kinematics", self.kinematics)
         if kin not in ("linear", "hypoelastic"):

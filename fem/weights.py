@@ -56,7 +56,8 @@ def continuum_weight(V, cells: np.ndarray, X: np.ndarray, weight, floor: float =
         V: the solver's P1 vector FunctionSpace. cells: (nc, 4) owned cells (node indices).
         X: (nn, 3) reference node coordinates (m), owned + ghost.
         weight: callable ``w(x)`` with x of shape (3, k) (m) returning (k,) values in
-            [0, 1]; or an array (nn,) of nodal values (local nodes, owned + ghost).
+            [0, 1]; or an array (nn,) of nodal values (local nodes, owned + ghost); or a
+            number (a constant weight).
         floor: smallest nodal weight kept, in (0, 1].
 
     Raises:
@@ -73,6 +74,7 @@ def continuum_weight(V, cells: np.ndarray, X: np.ndarray, weight, floor: float =
         values = np.broadcast_to(values, (len(X),)) if values.ndim == 0 else values
     else:
         values = np.asarray(weight, dtype=float)
+        values = np.full(len(X), float(values)) if values.ndim == 0 else values
     if values.shape != (len(X),):
         raise InputError(f"weight: expected {len(X)} nodal values (or a callable of x (3, k) "
                          f"returning (k,)), got shape {values.shape}")
