@@ -1,6 +1,11 @@
-"""XDMF time series of the explicit solver: u, v (P1 vector) and stress (DG0 tensor)."""
-from __future__ import annotations
+"""XDMF time series of the explicit solver: u, v (P1 vector) and stress (DG0 tensor).
 
+Central differences hold u and the stress at integer levels t^n and the velocity at half
+levels: each field is stamped with its own time, u and stress with ``t``, the velocity with
+``t - dt/2`` (the time it belongs to; 0 for the initial state). Each field is its own
+temporal collection in the file, so the stamps need not coincide.
+"""
+from __future__ import annotations
 
 
 class XDMFSeries:
@@ -25,10 +30,10 @@ class XDMFSeries:
         self.n_written = 0
 
     def write(self, solver) -> None:
-        """Write the fields at the solver's current time."""
+        """Write u and stress at the solver's time t and v at t - dt/2 (see module)."""
         t = solver.t
         self.file.write_function(solver.u, t)
-        self.file.write_function(solver.v, t)
+        self.file.write_function(solver.v, velocity_time(solver))
         if self.sigma is not None:
             s = self.sigma.x.array.reshape(-1, 9)
             s[self._dg_dofs] = solver.stress().reshape(-1, 9)
@@ -39,3 +44,10 @@ class XDMFSeries:
     def close(self) -> None:
         """Close the file."""
         self.file.close()
+
+
+
+def velocity_time(solver) -> float:
+    """The time (s) the solver's velocity belongs to: ``t - dt/2`` with the last step dt
+    (``t`` before the first step)."""
+    return solver.t - 0.5 * solver._dt_last

@@ -3,6 +3,7 @@ import json
 import re
 
 import numpy as np
+import pytest
 from mpi4py import MPI
 
 from fem import bcs
@@ -21,9 +22,20 @@ def test_xdmf_series_every_n_steps(tmp_path):
     s.advance(0.5 * s.stable_dt(), 20)
     s.close_output()
     text = path.read_text()
-    times = sorted({float(t) for t in re.findall(r'<Time Value="([^"]+)"', text)})
-    assert len(times) == 5                      # t = 0 and steps 5, 10, 15, 20
-    assert times[-1] == s.t
+    times = {name: [float(t) for t in re.findall(r'<Time Value="([^"]+)"', block)]
+             for name, block in re.findall(
+                 r'<Grid Name="(\w+)" GridType="Collection"(.*?)</Grid>\s*</Grid>\s*(?=<Grid|</Domain)',
+                 text, flags=re.S)}
+    dt = s._dt_last
+    u_times = [5 * k * dt for k in range(5)]      # t = 0 and steps 5, 10, 15, 20
+    assert times["displacement"] == pytest.approx(u_times, rel=1e-12, abs=0)
+    assert times["stress"] == times["displacement"]
+    assert times["displacement"][-1] == s.t
+    # regression (issue 7, item 9): the half-step velocity was stamped with the integer
+    # time t (old code: velocity times == displacement times, dt/2 = 1.37e-6 s late); it
+    # belongs to t - dt/2
+    assert times["velocity"] == pytest.approx([0.0] + [t - 0.5 * dt for t in u_times[1:]],
+                                              rel=1e-12, abs=0)
     for name in ("displacement", "velocity", "stress"):
         assert f'Name="{name}"' in text
     assert (tmp_path / "run.h5").stat().st_size > 0
