@@ -25,13 +25,28 @@ def bar_mesh(comm, length: float, width: float, mesh_size: float):
 
 
 def bar_conditions(far_end: str = "free", pulse_duration: float = 40e-6,
-                   traction: float = 1e6) -> list:
-    """Steel-bar wave set-up: lateral rollers (uniaxial strain: a pure P wave), a half-sine
-    traction pulse on x-min, and the far end x-max ``free``, ``fixed`` or ``absorbing``."""
+                   traction: float = 1e6, wave: str = "P") -> list:
+    """Steel-bar plane-wave set-up: a half-sine traction pulse on x-min, the far end x-max
+    ``free``, ``fixed`` or ``absorbing``, and lateral conditions that make the 1D plane wave
+    the exact solution.
+
+    ``wave="P"``: lateral rollers (normal component held: uniaxial strain), traction along
+    x. ``wave="S"``: x and z held on the four lateral faces, y free everywhere, traction
+    along y: u = (0, u_y(x, t), 0) has sigma_yy = sigma_yz = 0, so the free y motion of the
+    lateral faces is exact and the pulse is a plane S wave at normal incidence on x-max.
+    """
     from fem import bcs
 
-    conds = [bcs.Roller(f) for f in ("y-min", "y-max", "z-min", "z-max")]
-    conds.append(bcs.Traction("x-min", (traction, 0.0, 0.0), bcs.HalfSine(1.0, pulse_duration)))
+    lateral = ("y-min", "y-max", "z-min", "z-max")
+    if wave == "P":
+        conds = [bcs.Roller(f) for f in lateral]
+        value = (traction, 0.0, 0.0)
+    elif wave == "S":
+        conds = [bcs.Roller(f, c) for f in lateral for c in (0, 2)]
+        value = (0.0, traction, 0.0)
+    else:
+        raise InputError(f"wave: expected P or S, got {wave!r}")
+    conds.append(bcs.Traction("x-min", value, bcs.HalfSine(1.0, pulse_duration)))
     if far_end == "fixed":
         conds.append(bcs.Fixed("x-max"))
     elif far_end == "absorbing":
@@ -109,12 +124,13 @@ def p_wave_arrival_time(mesh_size: float, degree: int = 1, length: float = 1.0,
 def reflection_energy_ratio(far_end: str = "absorbing", mesh_size: float = 0.0125,
                             length: float = 1.0, width: float = 0.1,
                             pulse_duration: float = 40e-6, dt_factor: float = 0.8,
-                            material=None, comm=None) -> dict:
-    """Energy of the wave reflected by the far end of the roller bar over the incident energy.
+                            material=None, comm=None, wave: str = "P") -> dict:
+    """Energy of the wave reflected by the far end of the bar over the incident energy.
 
     The incident energy is the bar's energy (kinetic + stored) just after the pulse has been
     applied; the reflected energy is what remains in the bar once the reflected pulse has
-    left the far end (t = 1.5 L/vP + T, before it returns to x = 0 at 2 L/vP).
+    left the far end (t = 1.5 L/c + T, before it returns to x = 0 at 2 L/c), with c = vP
+    or vS for ``wave`` "P" or "S" (``bar_conditions``).
 
     Returns:
         dict: ratio, incident (J), reflected (J), absorbed (dissipated by dashpots, J),
@@ -130,11 +146,13 @@ def reflection_energy_ratio(far_end: str = "absorbing", mesh_size: float = 0.012
     material = material or STEEL
     msh = bar_mesh(comm, length, width, mesh_size)
     ft, ids = bcs.box_facet_tags(msh)
-    solver = ExplicitSolver(msh, material, bar_conditions(far_end, pulse_duration), ft, ids)
+    solver = ExplicitSolver(msh, material, bar_conditions(far_end, pulse_duration, wave=wave),
+                            ft, ids)
+    c = material.vP if wave == "P" else material.vS
     dt = dt_factor * solver.stable_dt()
     t_inc = pulse_duration + 2 * dt
-    t_ref = 1.5 * length / material.vP + pulse_duration
-    if t_ref >= 2.0 * length / material.vP:
+    t_ref = 1.5 * length / c + pulse_duration
+    if t_ref >= 2.0 * length / c:
         raise InputError("reflection: pulse too long for the bar (reflection would return)")
     solver.advance(dt, int(math.ceil(t_inc / dt)) + 1)
     e = solver.energies()

@@ -4,9 +4,10 @@
   L / vP (the issue's 1 %). Structured P1 tets at h = L/80 give +0.5 %: the remaining
   error is the lumped-mass/central-difference dispersion of the pulse's onset, which
   decreases with h (measured: +1.9 % at h = L/40, +0.54 % at L/80, +0.42 % at L/100).
-* Absorbing end (Lysmer–Kuhlemeyer): the dashpot is exact for a plane P wave at normal
-  incidence, so the reflected energy is only the discretisation's (measured 0.3 % at
-  h = L/40, 0.02 % at L/80); the issue's limit is 5 %.
+* Absorbing end (Lysmer–Kuhlemeyer): the dashpot is exact for plane P and S waves at
+  normal incidence, so the reflected energy is only the discretisation's, second order in
+  h: measured P 0.30 % at h = L/40, 0.023 % at L/80; S (x, z held on the lateral faces,
+  y free: a plane S wave) 0.77 % at L/40, 0.18 % at L/80. Bounds are 3x the L/40 values.
 * Fixed end: total reflection, R = -1 for velocity, so the wall feels twice the incident
   stress (reaction peak = 2 p A, within the dispersion of the pulse, 2 %), and no energy
   leaves the bar.
@@ -32,10 +33,31 @@ def test_p_wave_arrival_converges_with_h():
     assert errs[2] < 0.005
 
 
-def test_absorbing_end_reflects_less_than_five_percent():
-    r = reflection_energy_ratio("absorbing", mesh_size=1.0 / 40)
-    assert r["ratio"] < 0.05
-    assert r["absorbed"] == pytest.approx(r["incident"] - r["reflected"], rel=1e-2)
+@pytest.mark.parametrize("wave, measured", [("P", 0.0030), ("S", 0.0077)])
+def test_absorbing_end_reflects_only_the_discretisation_error(wave, measured):
+    """Normal incidence on the Lysmer–Kuhlemeyer end, h = L/40: reflected/incident energy
+    measured 0.30 % (P), 0.77 % (S); bound 3x. The dashpots take exactly the energy that
+    left (measured to 2e-16: the linear path conserves its discrete energy exactly)."""
+    r = reflection_energy_ratio("absorbing", mesh_size=1.0 / 40, wave=wave)
+    assert 0.0 < r["ratio"] < 3.0 * measured
+    assert r["absorbed"] == pytest.approx(r["incident"] - r["reflected"], rel=1e-12)
+
+
+def test_fixed_end_keeps_a_plane_s_wave():
+    """The S set-up is a closed system with a fixed end: all the energy stays (round-off),
+    so what the absorbing end loses is its dashpots' doing."""
+    r = reflection_energy_ratio("fixed", mesh_size=1.0 / 40, wave="S")
+    assert r["ratio"] == pytest.approx(1.0, abs=1e-9)     # measured 1 + 4e-16
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("wave", ["P", "S"])
+def test_absorbing_reflection_is_a_discretisation_error(wave):
+    """Halving h divides the reflected energy by ~4 or more (measured P 13x, S 4.2x from
+    L/40 to L/80): the boundary itself is exact for normal incidence."""
+    coarse, fine = (reflection_energy_ratio("absorbing", mesh_size=h, wave=wave)["ratio"]
+                    for h in (1.0 / 40, 1.0 / 80))
+    assert fine < coarse / 3.0
 
 
 def _mid_bar_velocity(far_end, h=1.0 / 40):
@@ -73,6 +95,8 @@ def test_fixed_end_reflects_fully():
 
 def test_absorbing_end_returns_no_pulse():
     incident, reflected, _ = _mid_bar_velocity("absorbing")
+    # measured: the largest velocity after the split is 3.7 % of the incident peak (an
+    # energy ratio of 0.3 % is an amplitude of ~5 %: this bound is already 1.35x)
     assert np.abs(reflected).max() < 0.05 * incident.max()
 
 
@@ -103,8 +127,8 @@ def _point_pulse_energy_left(absorbing, n=12, t_end=150e-6):
 
 def test_absorbing_box_behaves_like_a_half_space():
     """P, S and Rayleigh waves from a surface point pulse leave through the Lysmer–Kuhlemeyer
-    faces (oblique incidence included: measured 0.6 % left at n = 12, 0.3 % at n = 20, after
-    ~5 S-wave crossings),
-    while the same block with free faces keeps all of it (conservation)."""
-    assert _point_pulse_energy_left(True) < 0.05
+    faces (oblique incidence included: measured 0.63 % left at n = 12, 0.3 % at n = 20,
+    after ~5 S-wave crossings; bound 3x the n = 12 value), while the same block with free
+    faces keeps all of it (conservation)."""
+    assert _point_pulse_energy_left(True) < 0.019
     assert _point_pulse_energy_left(False) == pytest.approx(1.0, abs=1e-6)
