@@ -24,6 +24,25 @@ def bar_mesh(comm, length: float, width: float, mesh_size: float):
     return mesh.create_box(comm, [np.zeros(3), np.array([length, width, width])], n)
 
 
+def representative_size(msh) -> float:
+    """Measured element size of a tetrahedral mesh: ``h = (V / N)^(1/3)`` (m), V the mesh
+    volume and N the number of cells, both global (collective).
+
+    The representative grid size of grid-convergence studies (Roache 1998; ASME V&V 20):
+    it follows what the mesher produced, not the nominal size it was asked for (gmsh's
+    cells differ from the target by a mesh-dependent factor).
+    """
+    from mpi4py import MPI
+
+    from fem import kernels
+
+    n_local = msh.topology.index_map(3).size_local
+    cells = msh.geometry.dofmap.array.reshape(-1, 4)[:n_local].astype(np.int32)
+    vol = float(np.abs(kernels.signed_volumes6(cells, msh.geometry.x)).sum()) / 6.0
+    vol, n = msh.comm.allreduce(np.array([vol, float(n_local)]), op=MPI.SUM)
+    return float((vol / n) ** (1.0 / 3.0))
+
+
 def bar_conditions(far_end: str = "free", pulse_duration: float = 40e-6,
                    traction: float = 1e6, wave: str = "P") -> list:
     """Steel-bar plane-wave set-up: a half-sine traction pulse on x-min, the far end x-max
@@ -86,7 +105,7 @@ def p_wave_arrival_time(mesh_size: float, degree: int = 1, length: float = 1.0,
 
     Returns:
         dict: arrival_time, reference (L/vP), error (relative), dofs, cells, dt, steps,
-        wall_time (s), mesh_size.
+        wall_time (s), mesh_size, measured_size (``representative_size``, m).
     """
     from mpi4py import MPI
 
@@ -118,7 +137,8 @@ def p_wave_arrival_time(mesh_size: float, degree: int = 1, length: float = 1.0,
     return dict(arrival_time=arrival, reference=reference, error=arrival / reference - 1.0,
                 dofs=3 * solver.V.dofmap.index_map.size_global,
                 cells=comm.allreduce(solver.n_cells, op=MPI.SUM), dt=dt, steps=steps,
-                wall_time=time.perf_counter() - start, mesh_size=mesh_size)
+                wall_time=time.perf_counter() - start, mesh_size=mesh_size,
+                measured_size=representative_size(msh))
 
 
 def reflection_energy_ratio(far_end: str = "absorbing", mesh_size: float = 0.0125,

@@ -91,12 +91,14 @@ def test_torsion_and_axial_formulas():
 @pytest.fixture(scope="module")
 def p2_bar(tmp_path_factory):
     out = tmp_path_factory.mktemp("modes")
-    return _modal(0.025, 2, nev=6, output_dir=str(out)), out
+    # 12 modes reach the fourth bending pair (B4 ~2400 Hz; torsion-2 lies in between)
+    return _modal(0.025, 2, nev=12, output_dir=str(out)), out
 
 
 def test_p2_cantilever_matches_beam_theory_within_one_percent(p2_bar):
     """1 %: the 3-D bar differs from Timoshenko by ~0.45 % (3-D and shear-coefficient
-    effects at L/h = 10, design notes §4) and P2 at h = 0.025 adds < 0.3 %."""
+    effects at L/h = 10, design notes §4) and P2 at h = 0.025 adds < 0.3 %. Regression
+    (issue 7, item 11): only the first bending pair was checked; now pairs 1-4."""
     from fem.modal import mode_keys, reference_by_key
 
     res, _ = p2_bar
@@ -104,7 +106,9 @@ def test_p2_cantilever_matches_beam_theory_within_one_percent(p2_bar):
     keys = mode_keys(res.labels)
     assert sorted(res.labels[:2]) == ["bending-y-1", "bending-z-1"]
     assert {"torsion-1", "axial-1"} <= set(res.labels)
-    for key in ("bending#1", "bending#2", "torsion#1", "axial#1"):
+    # bending #1-#8: the first four bending orders of each direction (pairs 1-4), measured
+    # +0.52, +0.53, +0.57, +0.64 % against Timoshenko
+    for key in [f"bending#{k}" for k in range(1, 9)] + ["torsion#1", "axial#1"]:
         f = res.frequencies_hz[keys.index(key)]
         assert f == pytest.approx(refs[key][0], rel=0.01), (key, f, refs[key])
     assert max(res.relative_errors) < 1e-8
@@ -133,30 +137,48 @@ def test_free_body_has_six_rigid_modes():
 
 
 def test_p1_observed_order_fitted_by_converge():
-    """P1 frequencies converge at order ~2 (notes: 1.8-2.0); acceptance: > 1.7. The order is
-    fitted by hybrid converge's own tabulate (Richardson limit of the 3 finest meshes, then
-    polyfit). Cross-check without Richardson: errors against the P2 h=0.025 values, whose own
-    error (< 0.1 %) is < 5 % of the P1 errors on bending and torsion."""
+    """P1 frequencies converge at order ~2 (notes: 1.8-2.0). Fitted by hybrid converge's own
+    functions: the observed order against an independent fine reference (P2 at h = 0.025,
+    whose own error, < 0.1 %, is < 5 % of the P1 errors on bending and torsion) and the
+    measured element sizes; the Richardson fit's order is reported beside it, and the order
+    against the Richardson limit restates that fit (equal to its p through 3 sizes).
+    Measured: observed 1.95-1.99 (bending), 1.81 (torsion); Richardson 1.91-2.08."""
     from types import SimpleNamespace
 
-    from hybrid.commands.converge import _sweep_modal, observed_order, tabulate
+    from hybrid.commands.converge import _sweep_modal, fine_reference_modal, tabulate
 
     args = SimpleNamespace(model="fem", shape="box", size="1,0.1,0.1", mesh_file=None,
-                           material=f"E={E},nu={NU},rho={RHO}", fixed="x-min", degree=1, modes=6)
+                           material=f"E={E},nu={NU},rho={RHO}", fixed="x-min", degree=1, modes=6,
+                           fine_size=0.025, fine_degree=2)
     sizes = [0.025, 0.0166667, 0.0125]
     runs = _sweep_modal(args, sizes, MPI.COMM_SELF)
-    _, fits = tabulate(runs, "auto", "modal")
+    fine = fine_reference_modal(args, sizes, MPI.COMM_SELF)
+    _, fits = tabulate(runs, "auto", "modal", fine)
     assert set(fits) == {"bending#1", "bending#2", "bending#3", "bending#4", "torsion#1", "axial#1"}
+    h_meas = [r["h_measured"] for r in runs]
+    assert all(0.5 * h < hm < 0.7 * h for h, hm in zip(sizes, h_meas))   # gmsh: (V/N)^(1/3) ~ 0.58 h
     for key, fit in fits.items():
-        assert fit["order"] > 1.7, (key, fit)
-        assert fit["order"] < 3.0, (key, fit)          # not a fluke of a flat sequence
-    p2 = _modal(0.025, 2, nev=6)
-    from fem.modal import mode_keys
+        assert fit["order_vs_reference"] == pytest.approx(fit["richardson_order"], rel=1e-6)
+        if key == "axial#1":
+            continue               # error 0.07 % at the finest mesh: pre-asymptotic (notes §4)
+        assert 1.7 < fit["observed_order"] < 2.3, (key, fit)
 
-    ref = dict(zip(mode_keys(p2.labels), p2.frequencies_hz))
-    for key in ("bending#1", "bending#2", "torsion#1"):
-        err = [r["values"][key] / ref[key] - 1 for r in runs]
-        assert observed_order(sizes, err) > 1.7, (key, err)
+
+def test_observed_order_uses_the_fine_reference_and_the_measured_sizes():
+    """Synthetic sweep f = f0 (1 + c h_m^2) on measured sizes h_m that differ from the nominal
+    h by a varying factor (as gmsh's do): the observed order against f0 is 2 exactly; the
+    fit on the nominal sizes is not (old converge reported only the latter)."""
+    from hybrid.commands.converge import tabulate
+
+    f0, c = 100.0, 30.0
+    nominal = [0.04, 0.03, 0.02, 0.01]
+    measured = [h * k for h, k in zip(nominal, (0.55, 0.60, 0.57, 0.62))]
+    runs = [{"h": h, "h_measured": hm, "dofs": 1, "cells": 1, "values": {"q": f0 * (1 + c * hm**2)},
+             "analytic": {}, "wall_s": 0.0} for h, hm in zip(nominal, measured)]
+    _, fits = tabulate(runs, "auto", "modal", {"values": {"q": f0}, "kind": "exact"})
+    assert fits["q"]["observed_order"] == pytest.approx(2.0, rel=1e-9)
+    assert fits["q"]["fine_reference_kind"] == "exact"
+    assert abs(fits["q"]["order_vs_reference"] - 2.0) > 0.1
 
 
 @pytest.mark.mpi
