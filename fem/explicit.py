@@ -121,6 +121,8 @@ class ExplicitSolver:
             internal forces, stiffness, stable step, dashpots and energies are weighted.
             None (default): unweighted, at no cost.
         weight_floor: smallest nodal weight (default fem.weights.WEIGHT_FLOOR = 1e-6).
+        weight_quadrature: None (w is the P1 interpolant of its nodal values) or a degree
+            q >= 1 (a callable w sampled at the degree-q points of each cell).
         cell_tags, volume_ids: dolfinx MeshTags of dimension 3 and ``{name: tag}`` of the
             volume physical groups (e.g. ``TaggedMesh.cell_tags``, ``.volume_ids()``), for
             ``cells_in`` / ``nodes_in``.
@@ -144,7 +146,7 @@ class ExplicitSolver:
                  *, kinematics="auto", rayleigh=(0.0, 0.0), initial_stress=None,
                  large_rotations=False, objective=True, updated_geometry=True,
                  backend="numba", check_every=20, weight=None, weight_floor=None,
-                 cell_tags=None, volume_ids=None):
+                 weight_quadrature=None, cell_tags=None, volume_ids=None):
         from dolfinx import fem
 
         from fem import bcs, stable
@@ -166,7 +168,7 @@ class ExplicitSolver:
         self.V = fem.VectorFunctionSpace(msh, ("Lagrange", 1))
         self._setup_topology()
         self.cell_tags, self.volume_ids = cell_tags, dict(volume_ids or {})
-        self._setup_weight(weight, weight_floor)
+        self._setup_weight(weight, weight_floor, weight_quadrature)
         self.quality = stable.check_cells(self.cells, self.X, self.vol6, self.comm)
         if self.quality["n_slivers"]:
             import warnings
@@ -247,7 +249,7 @@ class ExplicitSolver:
         self.vol6 = kernels.signed_volumes6(self.cells, self.X)   # signed 6 V (m^3)
         self.sign6 = np.sign(self.vol6)
 
-    def _setup_weight(self, weight, floor):
+    def _setup_weight(self, weight, floor, quadrature):
         """The continuum weight (fem/weights.py) and the per-cell force weights: the kernels'
         orientation signs scaled by the cell weight (forces and stored energy are linear in
         it); without a weight the unscaled signs, so the unweighted step is unchanged."""
@@ -261,16 +263,22 @@ class ExplicitSolver:
             raise InputError("weight: needs updated_geometry=True (the reference-geometry test "
                              "path has no weighted force)")
         self.weight = continuum_weight(self.V, self.cells, self.X, weight,
-                                       WEIGHT_FLOOR if floor is None else floor)
+                                       WEIGHT_FLOOR if floor is None else floor, quadrature)
         self._sign6_force = self.sign6 * self.weight.cell
 
     def _setup_mass(self):
         from fem.forms import lumped_mass
 
         rho = self.material.rho
-        if self.weight is not None:
-            rho = rho * self.weight.function[0]
-        self._m_vec = lumped_mass(self.V, rho)
+        w = self.weight
+        if w is not None and w.p1_function is None:      # quadrature-sampled weight
+            from dolfinx import fem
+
+            self._m_vec = fem.Function(self.V).vector.copy()
+            with self._m_vec.localForm() as ml:
+                ml.array[:] = np.repeat(rho * w.node_volume, 3)
+        else:
+            self._m_vec = lumped_mass(self.V, rho if w is None else rho * w.p1_function[0])
         with self._m_vec.localForm() as ml:      # owned + ghost entries (ghosts up to date)
             self.m = ml.array.copy()
         self.inv_m = 1.0 / self.m
@@ -290,7 +298,7 @@ class ExplicitSolver:
 
     def _weight_ufl(self):
         """The weight as a UFL scalar for the weighted forms, or None."""
-        return None if self.weight is None else self.weight.function[0]
+        return None if self.weight is None else self.weight.cell_function
 
     # ---------------------------------------------------------------- stable step
     def stable_dt(self, current_geometry: bool = False) -> float:

@@ -32,6 +32,14 @@ def ghosts_consistent():
 
 res = dict(ranks=comm.size, mass=float(total(s.m[: 3 * no: 3].sum())),
            mass_exact=STEEL.rho * L * 0.06 * 0.05 * 0.5)
+sq = ExplicitSolver(msh, STEEL, kinematics="linear", weight_quadrature=3,
+                    weight=lambda x: 0.1 + 0.8 * (x[0] / L) ** 2 * (0.5 + 0.5 * x[1] / 0.06))
+res["mass_quadrature"] = float(total(sq.m[: 3 * sq.n_owned_nodes: 3].sum()))
+res["mass_quadrature_exact"] = STEEL.rho * L * 0.06 * 0.05 * (0.1 + 0.8 / 3.0 * 0.75)
+probe = sq.u.copy()                             # ghosts of the masses = owners' values
+probe.x.array[:] = sq.m
+probe.x.scatter_forward()
+res["ghost_mass_consistent"] = bool(np.array_equal(probe.x.array, sq.m))
 dt = 0.8 * s.stable_dt()
 plane = np.flatnonzero(np.abs(s.X[:, 0] - 0.5 * L) < 1e-9).astype(np.int32)   # local, shared
 res["plane_local_min"] = comm.allreduce(len(plane), op=MPI.MIN)

@@ -1,7 +1,7 @@
 """The coupling hooks under ``mpirun -n 2`` (tests/fem/mpi_hooks.py): on nodes shared by
 both ranks impulses from every copy add up, velocity corrections count once (owner's),
 per-step forces are summed into owners, ghosts stay copies of their owners, and the
-weighted mass total is exact."""
+weighted mass totals (nodal and quadrature-sampled weight) are exact."""
 import json
 import os
 import shutil
@@ -26,6 +26,8 @@ def test_hooks_on_two_ranks(tmp_path):
     r = json.loads(out.read_text())
     assert r["ranks"] == 2
     assert r["mass"] == pytest.approx(r["mass_exact"], rel=1e-13)
+    assert r["mass_quadrature"] == pytest.approx(r["mass_quadrature_exact"], rel=1e-13)
+    assert r["ghost_mass_consistent"]
     assert r["plane_local_min"] > 0 and r["plane_ghosts"] > 0   # the plane is shared
     for key in ("impulse", "correction", "step_force"):
         assert r[f"{key}_momentum_error"] < 1e-12, key

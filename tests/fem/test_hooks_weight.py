@@ -152,3 +152,40 @@ def test_bad_weights_are_refused(msh):
         ExplicitSolver(msh, STEEL, weight=np.ones(3))
     with pytest.raises(InputError, match="weight_floor"):
         ExplicitSolver(msh, STEEL, weight=0.5, weight_floor=0.0)
+
+
+def quadratic(x):
+    """A quadratic weight 0.1 .. 0.9 along x and y (dimensionless)."""
+    return 0.1 + 0.8 * (x[0] / L) ** 2 * (0.5 + 0.5 * x[1] / WY)
+
+
+def test_quadrature_sampled_weight(msh, hypo):
+    """weight_quadrature=q samples a callable w at the degree-q points (numpy, no form):
+    linear w gives the nodal mode's masses; quadratic w at q = 3 (w N_I of degree 3 is
+    integrated exactly) gives sum M̃ = rho ∫ w dΩ (analytic: rho V (0.1 + 0.8 * 1/3 * 3/4))
+    and exact cell means, whose stiffness equals that of a UFL form with w written in x.
+    (The nodal mode, a P1 interpolant of this w, misses both at O(h^2).)"""
+    s_lin = ExplicitSolver(msh, STEEL, kinematics="hypoelastic", weight=ramp,
+                           weight_quadrature=2)
+    assert np.abs(s_lin.m - hypo.m).max() < 1e-13 * hypo.m.max()
+    assert np.abs(s_lin.weight.cell - hypo.weight.cell).max() < 1e-14
+    s = ExplicitSolver(msh, STEEL, kinematics="linear", weight=quadratic, weight_quadrature=3)
+    total = STEEL.rho * L * WY * WZ * (0.1 + 0.8 / 3.0 * 0.75)
+    assert s.m[0::3].sum() == pytest.approx(total, rel=1e-13)
+    import ufl
+    from dolfinx import fem
+    from dolfinx.fem import petsc as fpetsc
+
+    from fem.forms import linear_stress, strain
+
+    x = ufl.SpatialCoordinate(msh)
+    u, v = ufl.TrialFunction(s.V), ufl.TestFunction(s.V)
+    wq = 0.1 + 0.8 * (x[0] / L) ** 2 * (0.5 + 0.5 * x[1] / WY)
+    K = fpetsc.assemble_matrix(fem.form(
+        wq * ufl.inner(linear_stress(u, STEEL.K, STEEL.G), strain(v)) * ufl.dx))
+    K.assemble()
+    diff = s.stiffness().copy()
+    diff.axpy(-1.0, K)
+    assert diff.norm() < 1e-12 * K.norm()
+    with pytest.raises(InputError, match="quadrature mode needs a callable"):
+        ExplicitSolver(msh, STEEL, weight=np.ones(len(s.X)), weight_quadrature=2)
