@@ -732,7 +732,19 @@ class ExplicitSolver:
         else:
             f[nodes] = contrib[nodes]
         if self.comm.size > 1:
-            self._user_force[:] = _owned_to_ghosts(self.V, self._user_force)
+            self._owned_to_ghosts(self._user_force)
+
+    def _owned_to_ghosts(self, flat: np.ndarray) -> None:
+        """Overwrite the ghost entries of a flat nodal array (3 nn,) with their owners' values
+        (collective; one scratch Function kept for the solver's life)."""
+        if not hasattr(self, "_ghost_scratch"):
+            from dolfinx import fem
+
+            self._ghost_scratch = fem.Function(self.V)
+        tmp = self._ghost_scratch
+        tmp.x.array[:] = flat
+        tmp.x.scatter_forward()
+        flat[:] = tmp.x.array
 
     def reaction(self, face: str) -> np.ndarray:
         """Force (N, (3,)) that the constraints / imposed velocities exert on the body through
@@ -806,14 +818,3 @@ def _sum_ghosts(f) -> None:
         return
     f.vector.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
     f.vector.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
-
-
-def _owned_to_ghosts(V, flat: np.ndarray) -> np.ndarray:
-    """Copy of a flat nodal array (3 nn,) whose ghost entries are replaced by their owners'
-    values (collective)."""
-    from dolfinx import fem
-
-    tmp = fem.Function(V)
-    tmp.x.array[:] = flat
-    tmp.x.scatter_forward()
-    return tmp.x.array.copy()
