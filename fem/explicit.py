@@ -862,8 +862,10 @@ class ExplicitSolver:
         """Checkpoint (numpy copies, local to this rank): u, v (3 nn,) flat (m, m/s), with v at
         t - dt/2; sigma (nc, 6) Voigt (Pa); x (nn, 3) current positions (m); t (s), step;
         the path (``kinematics``, its reason, the auto-switch monitor ``max_gradient``), the
-        stable-step eigenvalue in use and the energy bookkeeping: everything the continued
-        run reads, so that a restore reproduces it bit for bit."""
+        stable-step eigenvalue in use, the energy bookkeeping, the previous half-step
+        velocity (for ``get_synchronised_velocities``) and pending ``step_forces``:
+        everything the continued run reads, so that a restore reproduces it bit for bit.
+        Not saved: an open split step (``kick`` without ``drift``; a restore drops it)."""
         return dict(u=self.u.x.array.copy(), v=self.v.x.array.copy(), sigma=self.sigma.copy(),
                     x=self._x.copy(),
                     t=self.t, step=self.step, dt_last=self._dt_last,
@@ -872,7 +874,9 @@ class ExplicitSolver:
                     user_force=self._user_force.copy(), acc=self._acc.copy(),
                     first_half=None if self._first_half is None else self._first_half.copy(),
                     initial_local=getattr(self, "_initial_local", None),
-                    energy_level=dict(getattr(self, "_energy_level", {})), e_ref=self._e_ref)
+                    energy_level=dict(getattr(self, "_energy_level", {})), e_ref=self._e_ref,
+                    v_old=self._v_old.copy(), sync=self._sync,
+                    step_force=None if self._step_force is None else self._step_force_a.copy())
 
     def set_state(self, state: dict) -> None:
         """Restore a checkpoint from ``state()``; the continued run is bit-identical.
@@ -888,7 +892,15 @@ class ExplicitSolver:
             if arr.shape != dest.shape:
                 raise InputError(f"set_state: {key} has shape {arr.shape}, expected {dest.shape}")
             dest[...] = arr
-        self._split = self._sync = None     # an open split step is dropped
+        self._split = None                  # an open split step is dropped
+        # the previous half-step velocity and its level: get_synchronised_velocities
+        self._sync = state.get("sync")
+        if "v_old" in state:
+            self._v_old[:] = state["v_old"]
+        if state.get("step_force") is not None:
+            self.step_forces()[:] = np.asarray(state["step_force"]).reshape(-1, 3)
+        elif self._step_force is not None:
+            self._step_force_a[:] = 0.0
         self.t, self.step, self._dt_last = float(state["t"]), int(state["step"]), state["dt_last"]
         kin = state.get("kinematics", self.kinematics)
         if kin not in ("linear", "hypoelastic"):

@@ -212,6 +212,13 @@ def test_restore_across_the_automatic_path_switch_is_bit_identical():
     assert c.kinematics == "hypoelastic"
     c.advance(dt, 20)
     _assert_identical(_snapshot(c), want)
+    # the integer-level velocity the coupling reads is restored as well
+    nodes = np.arange(c.n_nodes)
+    v_a, v_c = np.empty((c.n_nodes, 3)), np.empty((c.n_nodes, 3))
+    t_a = a.get_synchronised_velocities(nodes, v_a)
+    fresh = _auto_switching_solver()
+    fresh.set_state(c.state())
+    assert fresh.get_synchronised_velocities(nodes, v_c) == t_a and np.array_equal(v_a, v_c)
 
 
 def test_restore_refuses_a_state_of_the_other_forced_path():
