@@ -870,8 +870,10 @@ class ExplicitSolver:
         """Checkpoint (numpy copies, local to this rank): u, v (3 nn,) flat (m, m/s), with v at
         t - dt/2; sigma (nc, 6) Voigt (Pa); x (nn, 3) current positions (m); t (s), step;
         the path (``kinematics``, its reason, the auto-switch monitor ``max_gradient``), the
-        stable-step eigenvalue in use and the energy bookkeeping: everything the continued
-        run reads, so that a restore reproduces it bit for bit."""
+        stable-step eigenvalue in use, the energy bookkeeping, the previous half-step
+        velocity (for ``get_synchronised_velocities``) and pending ``step_forces``:
+        everything the continued run reads, so that a restore reproduces it bit for bit.
+        Not saved: an open split step (``kick`` without ``drift``; a restore drops it)."""
         return dict(u=self.u.x.array.copy(), v=self.v.x.array.copy(), sigma=self.sigma.copy(),
                     x=self._x.copy(),
                     t=self.t, step=self.step, dt_last=self._dt_last,
@@ -880,7 +882,9 @@ class ExplicitSolver:
                     user_force=self._user_force.copy(), acc=self._acc.copy(),
                     first_half=None if self._first_half is None else self._first_half.copy(),
                     initial_local=getattr(self, "_initial_local", None),
-                    energy_level=dict(getattr(self, "_energy_level", {})), e_ref=self._e_ref)
+                    energy_level=dict(getattr(self, "_energy_level", {})), e_ref=self._e_ref,
+                    v_old=self._v_old.copy(), sync=self._sync,
+                    step_force=None if self._step_force is None else self._step_force_a.copy())
 
     def set_state(self, state: dict) -> None:
         """Restore a checkpoint from ``state()``; the continued run is bit-identical.
@@ -896,7 +900,15 @@ class ExplicitSolver:
             if arr.shape != dest.shape:
                 raise InputError(f"set_state: {key} has shape {arr.shape}, expected {dest.shape}")
             dest[...] = arr
-        self._split = self._sync = None     # an open split step is dropped
+        self._split = None                  # an open split step is dropped
+        # the previous half-step velocity and its level: get_synchronised_velocities
+        self._sync = state.get("sync")
+        if "v_old" in state:
+            self._v_old[:] = state["v_old"]
+        if state.get("step_force") is not None:
+            self.step_forces()[:] = np.asarray(state["step_force"]).reshape(-1, 3)
+        elif self._step_force is not None:
+            self._step_force_a[:] = 0.0
         self.t, self.step, self._dt_last = float(state["t"]), int(state["step"]), state["dt_last"]
         kin = state.get("kinematics", self.kinematics)
         if kin not in ("linear", "hypoelastic"):
@@ -1006,7 +1018,19 @@ class ExplicitSolver:
         else:
             f[nodes] = contrib[nodes]
         if self.comm.size > 1:
-            self._user_force[:] = _owned_to_ghosts(self.V, self._user_force)
+            self._owned_to_ghosts(self._user_force)
+
+    def _owned_to_ghosts(self, flat: np.ndarray) -> None:
+        """Overwrite the ghost entries of a flat nodal array (3 nn,) with their owners' values
+        (collective; one scratch Function kept for the solver's life)."""
+        if not hasattr(self, "_ghost_scratch"):
+            from dolfinx import fem
+
+            self._ghost_scratch = fem.Function(self.V)
+        tmp = self._ghost_scratch
+        tmp.x.array[:] = flat
+        tmp.x.scatter_forward()
+        flat[:] = tmp.x.array
 
     def reaction(self, face: str) -> np.ndarray:
         """Force (N, (3,)) that the constraints / imposed velocities exert on the body through
@@ -1080,14 +1104,3 @@ def _sum_ghosts(f) -> None:
         return
     f.vector.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
     f.vector.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
-
-
-def _owned_to_ghosts(V, flat: np.ndarray) -> np.ndarray:
-    """Copy of a flat nodal array (3 nn,) whose ghost entries are replaced by their owners'
-    values (collective)."""
-    from dolfinx import fem
-
-    tmp = fem.Function(V)
-    tmp.x.array[:] = flat
-    tmp.x.scatter_forward()
-    return tmp.x.array.copy()
