@@ -51,18 +51,39 @@ class PointLocation:
     outside: np.ndarray
     n_nodes: int
 
-    def operator(self):
+    def host_nodes(self) -> np.ndarray:
+        """Sorted unique local nodes (int32) of the owned points' host cells: the node
+        subset a coupling touches on this rank."""
+        return np.unique(self.nodes[self.owned]).astype(np.int32)
+
+    def operator(self, columns=None):
         """Interpolation operator N, scipy CSR (n_points, n_nodes): row p holds the P1
         weights of point p on its host cell's nodes (empty rows for points not owned here).
         Shared by the three components: ``v_points = N @ v.reshape(-1, 3)`` (m/s);
-        its transpose spreads point forces onto nodes, ``f_nodes = N.T @ f_points``."""
+        its transpose spreads point forces onto nodes, ``f_nodes = N.T @ f_points``.
+
+        Args:
+            columns: optional (k,) local node indices: N restricted to them, column j
+                being node ``columns[j]`` (e.g. ``host_nodes()``), shape (n_points, k).
+
+        Raises:
+            InputError: a host node of an owned point is missing from ``columns``.
+        """
         from scipy import sparse
 
-        rows = np.repeat(np.flatnonzero(self.owned), 4)
         sel = self.owned
-        return sparse.csr_matrix(
-            (self.weights[sel].ravel(), (rows, self.nodes[sel].ravel())),
-            shape=(len(self.owned), self.n_nodes))
+        rows = np.repeat(np.flatnonzero(sel), 4)
+        cols, n_cols = self.nodes[sel].ravel(), self.n_nodes
+        if columns is not None:
+            columns = np.asarray(columns, dtype=np.int64)
+            where = np.full(self.n_nodes, -1, dtype=np.int64)
+            where[columns] = np.arange(len(columns))
+            cols, n_cols = where[cols], len(columns)
+            if (cols < 0).any():
+                raise InputError(f"columns: {int((cols < 0).sum())} host-node entries of "
+                                 "owned points are not among the given nodes")
+        return sparse.csr_matrix((self.weights[sel].ravel(), (rows, cols)),
+                                 shape=(len(self.owned), n_cols))
 
 
 def barycentric(P: np.ndarray, x: np.ndarray) -> np.ndarray:

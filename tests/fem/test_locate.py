@@ -56,6 +56,13 @@ def test_linear_field_is_interpolated_exactly_at_random_points():
     assert np.abs(placed - pts).max() < 1e-15 * 10
     # the host cell is the one whose nodes are listed
     assert (loc.nodes == cells[loc.cells]).all()
+    # restricted to the host nodes (the coupling's subset), in their order
+    sub = loc.host_nodes()[::-1]
+    Ns = loc.operator(columns=sub)
+    assert Ns.shape == (400, len(sub))
+    assert np.abs(Ns @ u_nodes[sub] - exact).max() / np.abs(exact).max() < 1e-13
+    with pytest.raises(InputError, match="not among the given nodes"):
+        loc.operator(columns=sub[1:])
 
 
 def test_vertices_and_shared_faces_get_one_cell_and_outside_points_are_named():
