@@ -32,6 +32,14 @@ velocities: kinetic ``v^{n-1/2} M v^{n+1/2} / 2`` (with ``u K u / 2`` the quanti
 scheme conserves exactly), the works of internal, external (incl. reactions of imposed
 velocities) and damping forces by the trapezoidal rule, and the stored elastic energy
 (``u K u / 2`` or ``sum V sigma:C^-1:sigma / 2``).
+
+Coupling hooks (the solver knows nothing of what it is coupled to): an energy weight
+w(x) in [0, 1] (fem/weights.py) scales masses, internal forces, stiffness, stable step,
+dashpots and energies; ``kick(dt)`` (steps 1-3) and ``drift()`` (steps 4-6) split a step so
+that velocities of a node subset can be read and corrected in between (impulses or
+velocity changes, booked as external forces of that step); ``step_forces()`` holds nodal
+forces for the next step only; ``locate_points`` maps reference points to host cells and
+P1 weights (fem/locate.py); ``cells_in`` / ``nodes_in`` select volume physical groups.
 """
 from __future__ import annotations
 
@@ -503,6 +511,8 @@ class ExplicitSolver:
         """Second half of the step opened by ``kick``: imposed velocities re-applied if the
         velocities were corrected, u^{n+1} = u^n + dt v^{n+1/2}, energies, f_int^{n+1}, the
         health checks and output of ``advance``. ``dt``, if given, must be the kick's.
+
+        Collective under MPI (one NaN check per call, as ``advance`` makes once per call).
 
         Raises:
             InputError: no open split step, or a different dt.

@@ -25,11 +25,12 @@ def test_hooks_on_two_ranks(tmp_path):
                    cwd=HERE.parent.parent, timeout=240)
     r = json.loads(out.read_text())
     assert r["ranks"] == 2
-    assert r["mass"] == pytest.approx(r["mass_exact"], rel=1e-13)
-    assert r["mass_quadrature"] == pytest.approx(r["mass_quadrature_exact"], rel=1e-13)
+    # measured: 2.6e-16 and 7.9e-16 relative; momentum errors 1.4e-16 .. 5.3e-16; balance 0
+    assert r["mass"] == pytest.approx(r["mass_exact"], rel=2e-15)
+    assert r["mass_quadrature"] == pytest.approx(r["mass_quadrature_exact"], rel=3e-15)
     assert r["ghost_mass_consistent"]
     assert r["plane_local_min"] > 0 and r["plane_ghosts"] > 0   # the plane is shared
     for key in ("impulse", "correction", "step_force"):
-        assert r[f"{key}_momentum_error"] < 1e-12, key
+        assert r[f"{key}_momentum_error"] < 2e-15, key
     assert r["ghosts_after_impulse"] and r["ghosts_after_correction"] and r["ghosts_after_steps"]
-    assert abs(r["balance"]) < 1e-11
+    assert abs(r["balance"]) < 1e-14

@@ -90,12 +90,13 @@ def test_impulse_changes_momentum_by_itself_and_is_booked(box):
     s.drift()
     s.advance(dt, 50)
     momentum = (s.m * s.v.x.array).reshape(-1, 3).sum(axis=0)
-    assert np.abs(momentum - J.sum(axis=0)).max() < 1e-12 * np.abs(J).sum()
+    assert np.abs(momentum - J.sum(axis=0)).max() < 2e-15 * np.abs(J).sum()   # 3.9e-16
     e = s.energies()
     assert e["external_work"] > 0.0
-    assert abs(e["balance"]) < 1e-12 * e["external_work"]
-    # physical: what is left is what the impulse put in (no loads, no damping)
-    assert e["kinetic"] + e["stored_elastic"] == pytest.approx(e["external_work"], rel=1e-3)
+    assert abs(e["balance"]) < 1e-14 * e["external_work"]                    # 6.4e-16
+    # physical: what is left is what the impulse put in (no loads, no damping); off by
+    # the hypoelastic stored energy's O(strain) (measured 5.9e-7)
+    assert e["kinetic"] + e["stored_elastic"] == pytest.approx(e["external_work"], rel=2e-6)
 
 
 def test_correct_and_set_velocities_on_a_subset(box):
@@ -175,5 +176,5 @@ def test_synchronised_velocity_of_a_uniform_acceleration(box):
         s.get_velocities(nodes, out)
         half = a * (s.t - 0.5 * dt + 0.5 * dts[0])
         assert np.abs(out - half).max() < 1e-12 * np.abs(half).max()
-    assert max(errs) < 1e-13                       # measured ~1e-16
-    assert max(mean_errs) > 1e-2                   # the plain mean is off when dt changes
+    assert max(errs) < 2e-15                       # measured 4.7e-16
+    assert max(mean_errs) > 1e-2                   # plain mean off when dt changes: 0.061
