@@ -152,6 +152,10 @@ def test_bad_weights_are_refused(msh):
         ExplicitSolver(msh, STEEL, weight=np.ones(3))
     with pytest.raises(InputError, match="weight_floor"):
         ExplicitSolver(msh, STEEL, weight=0.5, weight_floor=0.0)
+    with pytest.raises(InputError, match="updated_geometry"):
+        ExplicitSolver(msh, STEEL, weight=0.5, updated_geometry=False)
+    with pytest.raises(InputError, match="integer >= 1"):
+        ExplicitSolver(msh, STEEL, weight=ramp, weight_quadrature=0)
 
 
 def quadratic(x):
