@@ -46,7 +46,6 @@ class XDMFSeries:
         self.file.close()
 
 
-
 def velocity_time(solver) -> float:
     """The time (s) the solver's velocity belongs to: ``t - dt/2`` with the last step dt
     (``t`` before the first step)."""
