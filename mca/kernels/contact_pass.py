@@ -19,6 +19,18 @@ Pair law (design/mca-model.md §3–5), with q_a^free, q_b^free the free-surface
 - force on b: F = (σ n + τ) S, −F on a, S = min of the two kinds' contact areas; torques
   −q_a n × F_t on a, −q_b n × F_t on b (the force acts at the contact point).
 
+No many-body pressure term (a decision): a contact is a pair spring; its compression does
+not enter the automata's mean strains ξ̄ (the contact direction still counts as a free
+surface with the zero-traction strain), so it raises no pressure P = −K D ξ̄. A pressed,
+unbonded interface is therefore c_a c_b/(c_a + c_b) per unit overlap and area stiff normal
+to it — 2G/d for equal automata — against (K + 4G/3)/d for a bonded layer (steel: 0.57 of
+it; measured 0.925·2G/d on a pressed SC column, tests/mca/test_contact_stiffness.py). The
+contact eigenfrequencies scale with the square root of that stiffness. Why: the model
+defines the pressure for bonded neighbourhoods (mca-model §3); counting contacts in ξ̄ would
+couple every contact to all its automata's bonds inside the contact pass (a many-body
+contact potential, with its own energy and stable-step terms), which the entry/exit
+smoothness argument of §5 does not need.
+
 Rest length (``freeze_rest``): the entry test always uses the current q^free. With
 ``freeze_rest = False`` the contact keeps following q_a^free + q_b^free, which move with the
 automata's mean strains; that force is not the gradient of the contact energy (measured:

@@ -1,9 +1,9 @@
 """Virtual material lab: the MCA lattice gives back the material (mca-model §3–4, §7).
 
-Tolerances are the acceptance of the MCA engine issue: uniaxial strain → K + 4G/3 within 1 %;
-uniaxial stress → E and ν within 2 % for ν ∈ {0.1, 0.3, 0.45}, SC and FCC; simple shear slope
-G within 2 % (explicit rotation), 3 % (averaged), 2G ± 3 % without rotation (seed fig. 3.9,
-steel G = 79 GPa); hydrostatic → K within 1 %.
+Tolerances: uniaxial strain → K + 4G/3 and hydrostatic → K, exact affine equilibria, within
+3x the measured error (values at the tests); uniaxial stress → E and ν within 2 % for
+ν ∈ {0.1, 0.3, 0.45}, SC and FCC; simple shear slope G within 2 % (explicit rotation), 3 %
+(averaged), 2G ± 3 % without rotation (seed fig. 3.9, steel G = 79 GPa).
 """
 import pytest
 
@@ -12,10 +12,12 @@ from mca.errors import InputError
 from mca.materials import STEEL, Material
 
 
-@pytest.mark.parametrize("packing", ["sc", "fcc", "hcp"])
-def test_uniaxial_strain_gives_p_wave_modulus(packing):
+# measured relative errors (strain 1e-4): SC 1.00e-4 and FCC 1.25e-4 (the second-order
+# geometric term of an exact affine equilibrium), HCP −2.76e-3; bounds 3x
+@pytest.mark.parametrize("packing, bound", [("sc", 3e-4), ("fcc", 4e-4), ("hcp", 8.3e-3)])
+def test_uniaxial_strain_gives_p_wave_modulus(packing, bound):
     r = run_test("uniaxial-strain", STEEL, packing, "explicit", size=8)
-    assert r.relative_error["p_wave_modulus"] == pytest.approx(0, abs=0.01)
+    assert abs(r.relative_error["p_wave_modulus"]) < bound
 
 
 @pytest.mark.parametrize("packing, size", [("sc", 8), ("fcc", 12)])
@@ -51,8 +53,9 @@ def test_simple_shear_slope_is_G_with_rotation_and_2G_without(packing, rotation,
 
 @pytest.mark.parametrize("packing", ["sc", "fcc"])
 def test_hydrostatic_gives_bulk_modulus(packing):
+    """Measured 3.33e-5 for both (ε/3 at volumetric strain 1e-4: second order); bound 3x."""
     r = run_test("hydrostatic", STEEL, packing, "explicit", size=8)
-    assert r.relative_error["bulk_modulus"] == pytest.approx(0, abs=0.01)
+    assert abs(r.relative_error["bulk_modulus"]) < 1e-4
 
 
 @pytest.mark.parametrize("kw, match", [({"test": "bend"}, "unknown lab test"),

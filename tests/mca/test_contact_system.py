@@ -38,8 +38,9 @@ def _total(e):
     return e["total"] + e["dissipated"]
 
 
-@pytest.mark.parametrize("speed", [100.0, 500.0])
-def test_head_on_impact_no_energy_created_momentum_conserved(speed):
+# energy created at the peak, measured: 4.4e-4 (100 m/s), 1.9e-3 (500 m/s); bounds ~3x
+@pytest.mark.parametrize("speed, created", [(100.0, 1.4e-3), (500.0, 5e-3)])
+def test_head_on_impact_no_energy_created_momentum_conserved(speed, created):
     system = _blocks(speed)
     assert system.physics().kernel.contact
     system.set_dt(0.25 * system.stable_dt())
@@ -59,7 +60,7 @@ def test_head_on_impact_no_energy_created_momentum_conserved(speed):
             break
     assert touched and apart >= 10, "the blocks must meet and separate"
     assert system.contact_skin_overruns == 0       # the Verlet list was never outrun
-    assert peak <= 1.005 * start
+    assert peak <= (1.0 + created) * start
     np.testing.assert_allclose(system.momentum(), p0, rtol=0, atol=1e-12 * p_scale)
     upper = system.body_of == 1
     assert system.velocities()[upper, 2].mean() > 0          # they rebound
@@ -116,7 +117,7 @@ def test_friction_torques_oblique_impact_explicit_rotation():
         e = system.energies()
         peak = max(peak, _total(e))
     assert e["dissipated"] > 0
-    assert peak <= 1.005 * start
+    assert peak <= (1.0 + 1e-12) * start    # measured: never above the start (friction from entry)
     np.testing.assert_allclose(system.momentum(), p0, rtol=0,
                                atol=1e-12 * system.mass.sum() * 100.0)
     np.testing.assert_allclose(system.angular_momentum(), L0, rtol=0, atol=1e-10 * L_scale)
@@ -129,7 +130,7 @@ def test_single_body_compiles_no_contacts():
     assert not phys.kernel.contact and not phys.reasons["contact"][0]
     assert "single continuous body" in phys.reasons["contact"][1]
     key = phys.kernel.key()
-    assert len(key) == 11 and "contact" not in key           # the key of before contacts
+    assert len(key) == 10 and "contact" not in key           # 11 before external_pressure went
     assert not lone.kernels().contact
     lone.set_dt(0.5 * lone.stable_dt())
     lone.advance(20)
@@ -149,8 +150,11 @@ def test_checkpoint_restores_contact_list_and_history():
     rough = Material(K=STEEL.K, G=STEEL.G, rho=STEEL.rho, friction=0.3, name="rough steel")
     system = _blocks(100.0, material=rough, side_speed=100.0)
     system.set_dt(0.25 * system.stable_dt())
-    while system.energies()["elastic_contact"] == 0:
+    for _ in range(40):                      # contact after 40 steps (measured); bounded
+        if system.energies()["elastic_contact"] > 0:
+            break
         system.advance(5)
+    assert system.energies()["elastic_contact"] > 0
     system.advance(3)
     state = system.checkpoint()
     assert np.abs(state["contact_history"][:, :3]).max() > 0    # friction springs loaded
