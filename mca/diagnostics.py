@@ -1,5 +1,7 @@
 """Observables of an MCA system that are not in the hot step: a force evaluation at the
-current state, energies, automaton stress, and the largest eigenvalue for the stable step.
+current state, energies, automaton stress, and a power-iteration estimate of the largest
+eigenvalue (a lower estimate, for comparison only: the stable step uses the rigorous upper
+bound of mca/stable.py).
 
 These use the *same* compiled pair code as the step (``force_eval``, the non-integrating
 variant), so what is reported is what is integrated.
@@ -229,6 +231,9 @@ def stress(system, snap: Snapshot) -> np.ndarray:
 
 def largest_eigenvalue(system, iterations: int = 60, seed: int = 0) -> float:
     """λ_max of M^{-1/2} K M^{-1/2} (1/s²) by power iteration on Hessian-vector products.
+
+    An estimate from below (not used for the time step; see mca/stable.py), contacts left
+    out.
 
     K·v is exact to first order: positions x + h v_t, the rates of the incremental laws
     from velocities h v_t and spins h v_r over a unit step starting from zero history,

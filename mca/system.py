@@ -145,7 +145,8 @@ class System:
         self.step_count = 0
         self._history_current = True  # the pair history is at t_n, not t_{n-1}
         self._dt = None
-        self._dt_limit = None
+        self._dt_limit = None            # cached stable limit (s) and what it was derived for
+        self._stable_at = None
         # wall times (s): construction, stepping, contact detection (list builds and the
         # skin/travel checks between chunks; part of compile+run)
         self.wall = {"build": time.perf_counter() - t0, "compile+run": 0.0,
@@ -373,24 +374,52 @@ class System:
         self._damping_compiled = (alpha > 0) if compiled is None else bool(compiled)
 
     # ------------------------------------------------------------------ time step
-    def stable_dt(self, iterations: int = 60, seed: int = 0) -> float:
-        """Largest stable leapfrog step (s) for the current configuration.
+    def stable_dt(self) -> float:
+        """Largest stable leapfrog step (s) for the current configuration: 2/√λ with λ a
+        rigorous upper bound on λ_max(M⁻¹K) (mca/stable.py: Gershgorin on the mass-scaled
+        stiffness of the linked pairs, the many-body central law, shear, bending and the
+        listed contacts; translational and, with explicit rotation, rotational DOFs), so
+        the step is never above the true limit. With viscosity it is reduced by
+        √(1+ζ²) − ζ. Cached until the configuration changes (bonds break, the contact list
+        is rebuilt, a checkpoint is restored)."""
+        cl = self.contacts
+        if cl is not None:
+            cl.update(self.positions)        # the limit covers the list valid now
+        if self._dt_limit is None or self._stable_at != self._stable_key():
+            self._derive_stable()
+        return self._dt_limit
 
-        ω_max² is the largest eigenvalue of M^{-1/2} K M^{-1/2} (translational and, with
-        explicit rotation, rotational DOFs), found by power iteration on exact
-        Hessian-vector products of the force kernel; a 2 % margin covers the iteration's
-        under-estimate of λ_max. With viscosity the step is reduced by √(1+ζ²) − ζ.
-        """
-        lam = diagnostics.largest_eigenvalue(self, iterations=iterations, seed=seed)
-        omega_max = np.sqrt(1.02 * lam)
+    def _stable_key(self) -> tuple:
+        """What the cached limit depends on besides the positions: the pair topology and the
+        contact list build."""
+        cl = self._contacts
+        return (getattr(self, "_pairs_version", 0), None if cl is None else cl.n_builds)
+
+    def _derive_stable(self) -> None:
+        from . import stable
+        bound, self._stable_ws = stable.stiffness_bound(self, getattr(self, "_stable_ws", None))
+        self.stable_bound = bound
+        omega_max = np.sqrt(bound.lam)
         dt = 2.0 / omega_max
         eta = max(max(b.material.eta_n, b.material.eta_t) for b in self.bodies)
         if eta > 0:
             modulus = min(b.material.G for b in self.bodies)
             zeta = eta * omega_max / (2.0 * modulus)
             dt *= np.sqrt(1.0 + zeta**2) - zeta
-        self._dt_limit = dt
-        return dt
+        self._dt_limit = float(dt)
+        self._stable_at = self._stable_key()
+
+    def _recheck_dt(self, where: str) -> None:
+        """After a configuration change inside ``advance`` (bonds broken, contact list
+        rebuilt): re-derive the limit if it is stale and stop if dt is now above it."""
+        if self._dt_limit is not None and self._stable_at == self._stable_key():
+            return
+        limit = self.stable_dt()
+        if self._dt is not None and self._dt > limit:
+            raise NumericalError(f"dt: after {where} at step {self.step_count} the stable limit "
+                                 f"fell to {limit:.6g} s, below the time step {self._dt:.6g} s "
+                                 f"(likely cause: stiffer contacts than the bonds); "
+                                 f"call set_dt with a step ≤ {limit:.6g} s")
 
     @property
     def dt(self) -> float:
@@ -401,7 +430,7 @@ class System:
 
     def set_dt(self, dt: float) -> None:
         """Use time step ``dt`` (s); refused above the stable limit, naming the limit."""
-        limit = self._dt_limit if self._dt_limit is not None else self.stable_dt()
+        limit = self.stable_dt()
         if not (dt > 0):
             raise InputError(f"dt: time step must be > 0, got {dt}")
         if dt > limit:
@@ -504,6 +533,7 @@ class System:
         return len(lost)
 
     def _set_pairs(self, pi, pj, hist, shift=None) -> None:
+        self._pairs_version = getattr(self, "_pairs_version", 0) + 1   # stale stable limit
         self.pair_i = np.ascontiguousarray(pi, dtype=np.int32)
         self.pair_j = np.ascontiguousarray(pj, dtype=np.int32)
         self._h = [np.ascontiguousarray(hist, dtype=np.float64), np.zeros_like(hist)]
@@ -596,6 +626,7 @@ class System:
                 tc = time.perf_counter()
                 chunk = self._contact_chunk(cl, chunk, now)
                 self.wall["contact_detection"] += time.perf_counter() - tc
+                self._recheck_dt("a contact-list rebuild")
                 contact, hist = self._contact_args(cl)
                 extra = dict(contact=contact, contact_hist=hist)
             if done > 0:                   # buffers swapped, pairs may have changed
@@ -622,7 +653,8 @@ class System:
                 self.contact_skin_overruns += 1
             now = self.step_count + done
             if self._fracture is not None and now % self.FRACTURE_EVERY == 0:
-                self._break_bonds(now, self.t + done * dt)
+                if self._break_bonds(now, self.t + done * dt):
+                    self._recheck_dt("bond breaking")
         self.wall["compile+run"] += time.perf_counter() - t0
         self.t += n_steps * dt
         self.step_count += n_steps
@@ -720,7 +752,20 @@ class System:
 
     def restore(self, state: dict) -> None:
         """Restore a checkpoint of a system with the same bodies (same n and pairs; with
-        fracture the checkpoint carries the surviving pairs and the broken-bond log)."""
+        fracture the checkpoint carries the surviving pairs and the broken-bond log).
+        The stable limit is re-derived for the restored configuration; a checkpoint whose
+        time step is above it is refused (InputError naming both)."""
+        self._restore_state(state)
+        self._dt_limit = None
+        if self._dt is not None:
+            limit = self.stable_dt()
+            if self._dt > limit:
+                dt, self._dt = self._dt, None
+                raise InputError(f"checkpoint: its time step dt = {dt:.6g} s exceeds the stable "
+                                 f"limit {limit:.6g} s of the restored configuration; "
+                                 f"call set_dt with a step ≤ {limit:.6g} s")
+
+    def _restore_state(self, state: dict) -> None:
         if self._fracture is not None and "pair_i" in state and int(state["n"]) == self.n:
             log = np.asarray(state["broken_log"], float).reshape(-1, 4)
             self._fracture.log = [(int(a), float(b), int(c), int(d)) for a, b, c, d in log]

@@ -44,7 +44,9 @@ def run(args) -> int:
     t0 = time.perf_counter()
     s = _cube(args.packing, args.automata, args.rotation, args.central_only)
     build = time.perf_counter() - t0
+    t_stable = time.perf_counter()
     s.set_dt(0.5 * s.stable_dt())
+    stable_s = time.perf_counter() - t_stable
     s.half_step_velocities[:] = 1e-2 * np.random.default_rng(0).standard_normal((s.n, 3))
     t1 = time.perf_counter()
     s.advance(2)  # compile or load from the cache
@@ -62,7 +64,7 @@ def run(args) -> int:
            "automaton_steps_per_s": s.n * args.steps / wall,
            "ns_per_automaton_step": wall / (s.n * args.steps) * 1e9,
            "split_fraction": split, "split_ns_per_automaton": split_ns, "sweep": sweep,
-           "build_s": build, "compile_or_load_s": warm,
+           "build_s": build, "stable_dt_s": stable_s, "compile_or_load_s": warm,
            "effects": {k: v["on"] for k, v in s.physics().as_dict()["effects"].items()}}
     if args.json:
         print(json.dumps(out))

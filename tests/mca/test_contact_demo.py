@@ -6,9 +6,12 @@ from mca.contact_demo import run_demo
 
 
 def test_tip_approach_contacts_found_with_few_rebuilds():
-    report = run_demo(steps=130, verbose=False)
+    # 180 steps of dt = dt_stable/2 ≈ 4.35e-14 s (the rigorous stable bound; first contact
+    # measured at step 146)
+    report = run_demo(steps=180, verbose=False)
     assert report["missed"] == 0
     assert report["first_contact_step"] is not None and report["pairs_in_contact"] >= 1
-    # rigid approach at 50 m/s, dt ≈ 5.5e-14 s: 2.8e-3 d per step, skin/2 = 0.05 d, so a
-    # rebuild every ~9 steps at the doubled speed bound: ≤ 130/9 + 2 builds
-    assert report["builds"] <= 130 / 9 + 2
+    # rigid approach at 50 m/s: 50 dt = 2.2e-3 d per step, skin/2 = 0.05 d, so a rebuild
+    # every ~11 steps at the doubled speed bound (measured: 9 builds in 180 steps)
+    per_build = 0.05e-9 / (2 * 50.0 * report["dt_s"])
+    assert report["builds"] <= report["steps"] / per_build + 2

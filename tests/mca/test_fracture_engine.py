@@ -6,7 +6,8 @@ rows y = 3 d and y = 4 d), the two end layers of each side driven at ∓V = 1 m/
 explicit rotation, dt = dt_stable/2, strength σ_s = 1 GPa, bonds checked every
 System.FRACTURE_EVERY = 10 steps.
 
-Measured with this set-up: the first 4 bonds break at step 410, all at 0.5 d from the notch
+Measured with this set-up (with the earlier power-iteration dt_stable, ~1.17× the present
+rigorous bound's, so the step numbers now come ~17 % later): the first 4 bonds break at step 410, all at 0.5 d from the notch
 tip (the x-bonds of the ligament's first row); 40 bonds (the whole ligament) broken by step
 490; the reaction on the pulled end before fracture peaks at 8.5 nN, and over the last third
 of the run it averages −0.7 % of that peak (the separated halves ring about zero), while the
@@ -137,8 +138,11 @@ def test_unreachable_strength_is_identical_to_no_strength():
 
 def test_checkpoint_restore_carries_the_broken_topology():
     system, right = _bar(STRENGTH)
-    _pull(system, right, 45)                 # past the first breaks, ligament not yet cut
-    assert 0 < system.broken_bonds
+    for _ in range(100):                     # to the first breaks (step ~480 at dt_stable/2)
+        _pull(system, right, 1)
+        if system.broken_bonds:
+            break
+    assert 0 < system.broken_bonds < 40      # past the first breaks, ligament not yet cut
     state = system.checkpoint()
     again, _ = _bar(STRENGTH)
     again.restore(state)

@@ -1,13 +1,208 @@
-"""The stable step: a requested step above it is refused naming the limit; just below it a
-long run stays bounded; a step 10 % above it blows up and is reported (near-limit steps)."""
-import pytest
-from conftest import block
+"""The stable step (mca/stable.py): a rigorous upper bound on λ_max(M⁻¹K), checked against
+the dense eigenvalue of the step's own linearisation.
 
+Reference (independent of the bound's derivation): the matrix of the *compiled force
+kernel's* finite-difference Hessian-vector products (central differences of the forces and
+torques over ±h of each mass-scaled DOF, the incremental laws' rates from velocities h·v
+over a unit step from zero history — the operator diagnostics.largest_eigenvalue iterates),
+contacts included with their rest lengths of entry frozen as the step keeps them; its
+largest eigenvalue by a dense symmetric eigensolve (numpy.linalg.eigvalsh).
+
+Measured bound / λ_max (dt / exact limit = ratio^-1/2), d = 1 mm steel unless said:
+  sc 4³ explicit 1.37 (0.855)      sc 5³ none 1.25 (0.895)     sc 4³ averaged 2.89 (0.589)
+  fcc explicit 1.80 (0.746)        fcc none 1.87 (0.731)       fcc averaged 3.81 (0.512)
+  hcp explicit 1.86 (0.733)        (small blocks: fcc/hcp 3 cells per edge)
+  pressed contact steel/steel 1.40 (0.845), steel/aluminium 1.54 (0.806), two-material
+  group 1.47 (0.826), fractured body with pressed crack faces 1.42 (0.839) (all SC explicit)
+The FCC/HCP looseness is Gershgorin's, not the assembly's: the exact Gershgorin row sums of
+the dense reference with the best positive diagonal scaling (the Perron root of |A|) are
+1.44–1.55 λ_max for FCC/HCP, so no Gershgorin-type bound reaches 85 % of the limit there;
+averaged rotation adds a factor ≤ 2 from bounding the spin-coupled slip (Loewner order).
+"""
+import numpy as np
+import pytest
+from conftest import D, SOFT, block
+
+from mca import diagnostics as dg
 from mca.errors import InputError, NumericalError
+from mca.kernels import kinds as KC
+from mca.kernels.step import make_kernels
+from mca.materials import STEEL, Material
+from mca.system import Body, System
+from dataclasses import replace
+
+
+def fd_matrix(system):
+    """(ndof, ndof) mass-scaled stiffness of the compiled step by central differences."""
+    cfg = replace(system.physics().kernel, viscous_normal=False, viscous_tangential=False,
+                  damping=False, constraints=False, external_force=False)
+    k = make_kernels(cfg)
+    n = system.n
+    x0 = system.positions.copy()
+    sqm = np.sqrt(system.mass)[:, None]
+    sqj = np.sqrt(system.inertia)[:, None]
+    rot = k.explicit
+    zero_hist = np.zeros((system.n_pairs, 6))
+    d3, d6 = np.zeros((1, 3)), np.zeros((1, 6))
+    cl = system.contacts if k.contact else None
+    if cl is not None:
+        cl.update(x0)
+        c_hist = np.zeros((max(cl.count, 1), cl.history_width))
+        c_hist[:cl.count, 3:] = cl.history[:, 3:]      # rest lengths of entry (frozen)
+    nd = 6 if rot else 3
+    A = np.zeros((n * nd, n * nd))
+    a_min = float(system.ktab[:, KC.A].min())
+    for col in range(n * nd):
+        y = np.zeros(n * nd)
+        y[col] = 1.0
+        vt = y[:3 * n].reshape(n, 3) / sqm
+        vr = y[3 * n:].reshape(n, 3) / sqj if rot else np.zeros((n, 3))
+        h = 1e-7 * a_min / max(np.abs(vt).max(), np.abs(vr).max() * a_min)
+        out = []
+        for hh in (h, -h):
+            pos, vel, omg = x0 + hh * vt, hh * vt, hh * vr
+            f, t, ho, buf, sd = dg._eval_args(system, pos, vel, omg, zero_hist, k.pair_width)
+            contact = None
+            if cl is not None:
+                args = (np.zeros(n), system.mu_table, cl.ptr, cl.idx, cl.pair, np.zeros((n, 3)),
+                        np.zeros((n, 3)), np.zeros(n), np.zeros(max(cl.count, 1)))
+                contact = (args, c_hist, np.zeros_like(c_hist))
+            dg._force_at(k, system, pos, vel, omg, np.zeros(n), f, t, zero_hist, ho, d6, d6, d3,
+                         0.0, sd, 1.0, buf, contact=contact)
+            out.append((f, t))
+        cols = [(-(out[0][0] - out[1][0]) / (2 * h) / sqm).ravel()]
+        if rot:
+            cols.append((-(out[0][1] - out[1][1]) / (2 * h) / sqj).ravel())
+        A[:, col] = np.concatenate(cols)
+    return A
+
+
+def exact_lambda(system):
+    A = fd_matrix(system)
+    asym = np.abs(A - A.T).max() / np.abs(A).max()
+    assert asym < 1e-6, f"reference operator not symmetric ({asym:.2e})"
+    return float(np.linalg.eigvalsh(0.5 * (A + A.T)).max())
+
+
+def _check(system, label, ratio_max):
+    """bound ≥ λ_max; bound/λ_max ≤ ratio_max (the measured ratio + ~3 %); returns ratio."""
+    lam = exact_lambda(system)
+    dt = system.stable_dt()
+    bound = system.stable_bound.lam
+    ratio = bound / lam
+    print(f"{label}: n={system.n} bound/lambda_max={ratio:.4f} dt/dt_exact="
+          f"{dt / (2 / np.sqrt(lam)):.4f} ({system.stable_bound.seconds * 1e3:.1f} ms)")
+    assert ratio >= 1.0 - 1e-6, f"{label}: the bound is below the eigenvalue ({ratio:.6f})"
+    assert ratio <= ratio_max, f"{label}: looser than measured ({ratio:.4f} > {ratio_max})"
+    return ratio
+
+
+@pytest.mark.parametrize("packing, n, rotation, ratio_max", [
+    ("sc", 4, "explicit", 1.41),     # measured 1.369
+    ("sc", 4, "none", 1.29),         # measured 1.25 (5³)
+    ("sc", 4, "averaged", 2.97),     # measured 2.885
+    ("fcc", 3, "explicit", 1.85),    # measured 1.796
+    ("fcc", 3, "none", 1.93),        # measured 1.873 (4 cells)
+    ("fcc", 3, "averaged", 3.92),    # measured 3.809
+    ("hcp", 3, "explicit", 1.92),    # measured 1.860
+])
+def test_bound_is_above_the_eigenvalue_of_every_packing_and_rotation(packing, n, rotation,
+                                                                     ratio_max):
+    _check(block(packing, n, rotation=rotation, parallel=False), f"{packing} {rotation}",
+           ratio_max)
+
+
+def _pressed_pair(mat_top=STEEL, overlap=0.02, rotation="explicit"):
+    """Two SC blocks 4³ of different bodies, the top one's lowest layer pressed
+    ``overlap``·d into the lower one's top layer; two steps taken so the contacts' rest
+    lengths are frozen (as in any step after entry)."""
+    lower = Body("lower", ((0, 0, 0), (3 * D, 3 * D, 3 * D)), STEEL, "sc", D)
+    z0 = (4.0 - overlap) * D
+    upper = Body("upper", ((0, 0, z0), (3 * D, 3 * D, z0 + 3 * D)), mat_top, "sc", D)
+    s = System([lower, upper], rotation=rotation, parallel=False)
+    s.set_dt(0.05 * s.stable_dt())
+    s.advance(2)
+    assert (s.evaluate().contact_sigma > 0).sum() == 16      # the 4×4 face pairs press
+    return s
+
+
+def test_pressed_contact():
+    # measured 1.3999 (same steel), the 16 pressed and all listed contact pairs included
+    _check(_pressed_pair(), "pressed contact steel/steel", 1.44)
+
+
+def test_pressed_contact_two_materials():
+    # measured 1.5409: steel on aluminium (mixed contact pairs: c_eff, S = min)
+    _check(_pressed_pair(SOFT), "pressed contact steel/aluminium", 1.59)
+
+
+def test_two_material_group():
+    """A steel block with an aluminium block on top in one linked group."""
+    lower = Body("lower", ((0, 0, 0), (3 * D, 3 * D, 3 * D)), STEEL, "sc", D, group="g")
+    upper = Body("upper", ((0, 0, 4 * D), (3 * D, 3 * D, 7 * D)), SOFT, "sc", D, group="g")
+    s = System([lower, upper], parallel=False)
+    mixed = int((s.kind[s.pair_i] != s.kind[s.pair_j]).sum())
+    print(f"two-material group: {mixed} mixed bonds")
+    # measured 1.4668
+    _check(s, "two-material group", 1.51)
+
+
+def _cracked(rotation="explicit"):
+    """SC block 6×4×4 with a material strength; the bonds across x = 2.5 d removed (as bond
+    breaking does, System._set_pairs) and the right part pressed 1 % of d onto the left
+    one: crack faces in contact, free-surface automata inside the body."""
+    mat = Material(K=170e9, G=79e9, rho=7800.0, name="steel", strength=1e9)
+    s = System([Body("bar", ((0, 0, 0), (5 * D, 3 * D, 3 * D)), mat, "sc", D)],
+               rotation=rotation, parallel=False)
+    x = s.positions[:, 0]
+    cut = (x[s.pair_i] < 2.5 * D) != (x[s.pair_j] < 2.5 * D)
+    s._fracture.total = int(cut.sum())            # crack faces of one body may touch
+    s._set_pairs(s.pair_i[~cut], s.pair_j[~cut], s.history[~cut])
+    s.positions[x > 2.5 * D, 0] -= 0.01 * D
+    s.set_dt(0.05 * s.stable_dt())
+    s.advance(2)
+    assert (s.evaluate().contact_sigma > 0).sum() == 16
+    return s
+
+
+def test_fractured_body():
+    # measured 1.4217
+    _check(_cracked(), "fractured body (crack faces pressed)", 1.47)
+
+
+def _noise_run(system, dt, steps, rng):
+    """Energy ratio after ``steps`` from random velocities (inf when it blew up)."""
+    system._dt = dt                    # bypass set_dt's refusal on purpose
+    system.half_step_velocities[:] = 1e-3 * rng.standard_normal((system.n, 3))
+    e0 = system.energies()["total"]
+    try:
+        system.advance(steps)
+    except NumericalError:
+        return np.inf
+    return system.energies()["total"] / e0
+
+
+@pytest.mark.parametrize("packing, rotation", [("sc", "explicit"), ("fcc", "none")])
+def test_step_above_the_exact_limit_blows_up_and_the_shipped_step_does_not(packing, rotation,
+                                                                           rng):
+    """1.05 × the exact limit 2/√λ_max (dense eigenvalue): the top mode grows by ~1.9 per
+    step, 400 steps from noise diverge. At the shipped step (2/√bound) the same run stays
+    bounded: measured energy ratio after 3000 steps 1.25 (sc explicit), 1.20 (fcc none) —
+    the synchronised-velocity energy of modes near the limit oscillates about the
+    conserved shadow energy; an unstable mode would grow without bound."""
+    s = block(packing, 3, rotation=rotation, parallel=False)
+    dt_exact = 2.0 / np.sqrt(exact_lambda(s))
+    state = s.checkpoint()
+    above = _noise_run(s, 1.05 * dt_exact, 400, rng)
+    assert not (above < 1e6), f"1.05 x the exact limit did not diverge (ratio {above:.3g})"
+    s.restore(state)
+    shipped = _noise_run(s, s.stable_dt(), 3000, rng)
+    print(f"{packing} {rotation}: energy ratio at the shipped dt after 3000 steps {shipped:.4f}")
+    assert shipped < 1.6
 
 
 def test_step_above_limit_is_refused_with_the_limit():
-    s = block("fcc", 4)
+    s = block("fcc", 3, parallel=False)
     limit = s.stable_dt()
     with pytest.raises(InputError, match=r"largest stable step is %s s" % f"{limit:.6g}"):
         s.set_dt(1.01 * limit)
@@ -15,24 +210,43 @@ def test_step_above_limit_is_refused_with_the_limit():
         s.set_dt(-1.0)
 
 
-@pytest.mark.parametrize("packing, rotation", [("sc", "explicit"), ("fcc", "explicit"), ("fcc", "averaged"), ("sc", "none")])
-def test_limit_is_tight(packing, rotation, rng):
-    """At 0.97 of the estimate 3000 steps from random noise stay bounded; at 1.1 × the
-    estimate (bypassing the refusal) the same run diverges and is reported as a
-    NumericalError naming the step, an automaton and the likely cause."""
-    def run(factor):
-        s = block(packing, 5, rotation=rotation)
-        limit = s.stable_dt()
-        s._dt = factor * limit  # bypass the refusal on purpose
-        s.half_step_velocities[:] = 1e-3 * rng.standard_normal((s.n, 3))
-        e0 = s.energies()["total"]
-        s.advance(3000)
-        return s.energies()["total"] / e0
-    assert run(0.97) < 2.0
-    with pytest.raises((NumericalError, FloatingPointError)) as info:
-        ratio = run(1.10)
-        if ratio < 1e6:
-            pytest.fail(f"1.1 x the limit did not diverge (energy ratio {ratio:.3g}): the limit is loose")
-        raise NumericalError("diverged")
-    if info.type is NumericalError and "diverged" not in str(info.value):
-        assert "step" in str(info.value) and "likely cause" in str(info.value)
+def test_restore_checks_the_step_against_the_limit():
+    s = block("sc", 3, parallel=False)
+    s.set_dt(s.stable_dt())
+    state = s.checkpoint()
+    s.restore(state)                     # the same step: accepted
+    bad = dict(state, dt=1.5 * s.stable_dt())
+    limit = s.stable_dt()
+    with pytest.raises(InputError, match=(r"dt = %s s exceeds the stable limit %s s"
+                                          % (f"{1.5 * limit:.6g}", f"{limit:.6g}"))):
+        s.restore(bad)
+
+
+def test_limit_is_rederived_when_bonds_break():
+    """Removing bonds (what bond breaking does) invalidates the cached limit: the re-derived
+    bound is the one of a freshly built system with the same pairs."""
+    s = _cracked()
+    before = s.stable_bound
+    x = s.positions[:, 0]
+    cut = (x[s.pair_i] < 1.5 * D) != (x[s.pair_j] < 1.5 * D)
+    s._set_pairs(s.pair_i[~cut], s.pair_j[~cut], s.history[~cut])
+    s.stable_dt()
+    assert s.stable_bound is not before
+    first = s.stable_bound.lam
+    s._dt_limit = None                  # force a fresh derivation on the same state
+    s.stable_dt()
+    assert s.stable_bound.lam == first
+
+
+def test_contact_list_rebuild_rederives_and_stops_a_step_that_became_unstable():
+    """Two blocks approach; the limit is derived with the listed contacts, and a rebuild that
+    adds stiffer contacts than the step allows stops the run naming both steps."""
+    s = _pressed_pair()
+    builds = s.contacts.n_builds
+    s.contacts.invalidate()
+    s.stable_dt()
+    assert s.contacts.n_builds == builds + 1 and s._stable_at[1] == builds + 1
+    s._dt = 1.5 * s.stable_dt()         # as if a previous, softer configuration allowed it
+    s.contacts.invalidate()
+    with pytest.raises(NumericalError, match="stable limit fell to"):
+        s.advance(1)

@@ -1,0 +1,603 @@
+"""The stable time step of an MCA system: a rigorous upper bound on ω²_max, in one pass.
+
+Leapfrog is stable for ω_max dt < 2, ω²_max = λ_max(M⁻¹K), K the stiffness of the step's
+linearisation at the current state. This module bounds λ_max from above (Gershgorin's
+theorem on the mass-scaled stiffness A = M^{-1/2} K M^{-1/2}, with a positive weight w on
+the rotational rows and columns, i.e. on the similar matrix W⁻¹AW):
+
+    λ_max ≤ max over scalar rows r of Σ_c |A_rc| w_c / w_r,
+
+each row *assembled exactly* (the blocks of every automaton it couples to are summed
+before their absolute values are taken, so the cancellations inside a star count) from
+the stiffness of the laws of design/mca-model.md as the step implements them
+(kernels/sweep.py, kernels/contact_pass.py):
+
+* central many-body law — the force is −∂U/∂x of U = Σ_i U_i,
+  U_i = g_i Σ_j e_ij² + C_i s_i², e_ij = β_ij n_ij·(u_j − u_i) (the geometric-split strain,
+  β_ij = ∂e/∂r), s_i = Σ_j e_ij, g_i = Ω0 D G/N, C_i = g_i b_i/N'_i with b = −B/(2G),
+  N' = N + n_free b (the free directions' zero-traction strains eliminated, §5). Its
+  Hessian couples the neighbours of i among themselves (two hops);
+* shear of linked pairs — k_t = (G_a + G_b) S/r on the slip of the contact points
+  s = P_t(u_b − u_a) + n × (q_a θ_a + q_b θ_b) (θ the rotation increment; with rotation
+  'none' θ = 0, with 'averaged' θ_a is the least-squares spin of a's neighbourhood, a linear
+  map of its neighbours' displacements, bounded below by Loewner's order);
+* bending/torsion — k_r on θ_b − θ_a (explicit rotation);
+* prestress (geometric stiffness) — (|σ| + |τ|) S / r on u_b − u_a, all directions;
+* contacts of the current list (every listed pair, touching or not, so the bound holds
+  until the next rebuild) — normal c_a c_b/(c_a + c_b) S, tangential (G_a + G_b) S/r + μ
+  times the normal one (the sliding branch couples the normal motion into the tangential
+  force), on the same slip as a linked pair.
+
+Constrained (prescribed) DOFs are kept: removing rows and columns only lowers λ_max
+(Cauchy interlacing). Not covered: the dependence of an entering contact's rest length on
+its automata's mean strains (one step per contact episode) and the second-order terms of
+the stored tangential stress in the torques (both O(|τ|/G) or O(σ/G)).
+
+How loose it is (measured against the dense eigenvalue of the finite-difference operator,
+tests/mca/test_stable_step.py): see that file's module docstring.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from math import sqrt
+
+import numba
+import numpy as np
+from numba import prange
+
+from .kernels import kinds as KC
+from .kernels.jit import JIT_FLAGS
+from .kernels.sweep import bond_vector
+
+_PAR = dict(JIT_FLAGS, parallel=True)
+
+
+@dataclass
+class StableBound:
+    """The bound and what it was made of.
+
+    Attributes:
+        lam: upper bound on λ_max(M⁻¹K), 1/s².
+        weight: the rotational row/column weight w that minimised it (1 without rotation).
+        seconds: wall time of the assembly, s.
+        rows: (n, 4) per automaton the four row maxima [trans rows: trans columns, rot
+            columns; rot rows: trans columns, rot columns], 1/s² (for incremental use).
+    """
+
+    lam: float
+    weight: float
+    seconds: float
+    rows: np.ndarray
+
+
+# --------------------------------------------------------------------------- pass A
+@numba.njit(**_PAR)
+def _star_pass(pos, nbr, nbr_pair, n_nbr, kind, ktab, shift, periodic, averaged,
+               xi_bar, coef_c, w_sum, ginv):
+    """Per automaton i: mean strain ξ̄_i (−), the many-body coefficient 2C_i (J), the
+    vector Σ_j β_ij n_ij (1/m) and, for averaged rotation, I_g⁻¹ (packed xx yy zz xy xz yz,
+    1/m²)."""
+    for i in prange(pos.shape[0]):
+        ki = kind[i]
+        m = n_nbr[i]
+        s = 0.0
+        wx = 0.0
+        wy = 0.0
+        wz = 0.0
+        r2 = 0.0
+        txx = 0.0
+        tyy = 0.0
+        tzz = 0.0
+        txy = 0.0
+        txz = 0.0
+        tyz = 0.0
+        for k in range(m):
+            j = nbr[i, k]
+            col = KC.PAIR_BASE + kind[j] * KC.NP
+            dx, dy, dz = bond_vector(pos, i, j, nbr_pair[i, k], shift, periodic)
+            r = sqrt(dx * dx + dy * dy + dz * dz)
+            s += ktab[ki, col + KC.P_XI_ALPHA] + ktab[ki, col + KC.P_XI_BETA] * r
+            beta = ktab[ki, col + KC.P_XI_BETA] / r
+            wx += beta * dx
+            wy += beta * dy
+            wz += beta * dz
+            r2 += dx * dx + dy * dy + dz * dz
+            txx += dx * dx
+            tyy += dy * dy
+            tzz += dz * dz
+            txy += dx * dy
+            txz += dx * dz
+            tyz += dy * dz
+        N = ktab[ki, KC.NDIR]
+        b = -ktab[ki, KC.B] / ktab[ki, KC.TWO_G]
+        n_prime = N + (N - m) * b
+        xi_bar[i] = s / n_prime
+        g = ktab[ki, KC.OMEGA0] * ktab[ki, KC.DIM] * ktab[ki, KC.G] / N
+        coef_c[i] = 2.0 * g * b / n_prime
+        w_sum[i, 0] = wx
+        w_sum[i, 1] = wy
+        w_sum[i, 2] = wz
+        if averaged:
+            gxx = r2 - txx + 1e-9 * r2 + 1e-300
+            gyy = r2 - tyy + 1e-9 * r2 + 1e-300
+            gzz = r2 - tzz + 1e-9 * r2 + 1e-300
+            gxy = -txy
+            gxz = -txz
+            gyz = -tyz
+            cxx = gyy * gzz - gyz * gyz
+            cxy = gxz * gyz - gxy * gzz
+            cxz = gxy * gyz - gxz * gyy
+            inv = 1.0 / (gxx * cxx + gxy * cxy + gxz * cxz)
+            ginv[i, 0] = cxx * inv
+            ginv[i, 1] = (gxx * gzz - gxz * gxz) * inv
+            ginv[i, 2] = (gxx * gyy - gxy * gxy) * inv
+            ginv[i, 3] = cxy * inv
+            ginv[i, 4] = cxz * inv
+            ginv[i, 5] = (gxy * gxz - gxx * gyz) * inv
+
+
+# --------------------------------------------------------------------------- helpers
+@numba.njit(**JIT_FLAGS)
+def _slot(k, marker, ids, blk, cnt):
+    """Local slot of automaton k in the row being assembled (new slots zeroed)."""
+    s = marker[k]
+    if s < 0:
+        s = cnt[0]
+        marker[k] = s
+        ids[s] = k
+        cnt[0] = s + 1
+        for a in range(6):
+            for c in range(6):
+                blk[s, a, c] = 0.0
+    return s
+
+
+@numba.njit(**JIT_FLAGS)
+def _add_outer(blk, s, r0, c0, coef, ux, uy, uz, vx, vy, vz):
+    """blk[s, r0:r0+3, c0:c0+3] += coef u vᵀ."""
+    u = (ux, uy, uz)
+    v = (vx, vy, vz)
+    for a in range(3):
+        for c in range(3):
+            blk[s, r0 + a, c0 + c] += coef * u[a] * v[c]
+
+
+@numba.njit(**JIT_FLAGS)
+def _add_mat(blk, s, r0, c0, coef, M):
+    for a in range(3):
+        for c in range(3):
+            blk[s, r0 + a, c0 + c] += coef * M[a, c]
+
+
+@numba.njit(**JIT_FLAGS)
+def _cross(nx, ny, nz, X):
+    """X = [n×] (X v = n × v)."""
+    X[0, 0] = 0.0
+    X[0, 1] = -nz
+    X[0, 2] = ny
+    X[1, 0] = nz
+    X[1, 1] = 0.0
+    X[1, 2] = -nx
+    X[2, 0] = -ny
+    X[2, 1] = nx
+    X[2, 2] = 0.0
+
+
+@numba.njit(**JIT_FLAGS)
+def _slip_blocks(nx, ny, nz, q_a, q_b, L):
+    """Slip map s = P_t(u_b − u_a) + n × (q_a θ_a + q_b θ_b): L[0..3] = blocks on
+    u_a, u_b, θ_a, θ_b (3×3 each)."""
+    for a in range(3):
+        for c in range(3):
+            p = (1.0 if a == c else 0.0) - (nx, ny, nz)[a] * (nx, ny, nz)[c]
+            L[0, a, c] = -p
+            L[1, a, c] = p
+    _cross(nx, ny, nz, L[2])
+    _cross(nx, ny, nz, L[3])
+    for a in range(3):
+        for c in range(3):
+            L[2, a, c] *= q_a
+            L[3, a, c] *= q_b
+
+
+@numba.njit(**JIT_FLAGS)
+def _add_LtL(blk, s, r0, c0, coef, La, Lb):
+    """blk[s, r0:, c0:] += coef La^T Lb (3×3 blocks)."""
+    for a in range(3):
+        for c in range(3):
+            acc = 0.0
+            for t in range(3):
+                acc += La[t, a] * Lb[t, c]
+            blk[s, r0 + a, c0 + c] += coef * acc
+
+
+@numba.njit(**JIT_FLAGS)
+def _theta_block(ginv, a, dx, dy, dz, sign, out):
+    """Block of the averaged spin θ_a on a neighbour's displacement: sign·I_g⁻¹ [r×]."""
+    g = ((ginv[a, 0], ginv[a, 3], ginv[a, 4]), (ginv[a, 3], ginv[a, 1], ginv[a, 5]),
+         (ginv[a, 4], ginv[a, 5], ginv[a, 2]))
+    X = ((0.0, -dz, dy), (dz, 0.0, -dx), (-dy, dx, 0.0))
+    for r in range(3):
+        for c in range(3):
+            out[r, c] = sign * (g[r][0] * X[0][c] + g[r][1] * X[1][c] + g[r][2] * X[2][c])
+
+
+# --------------------------------------------------------------------------- pass B
+def _build_rows(SHEAR, EXPLICIT, AVERAGED, BENDING, CONTACT):
+    """The row pass for one set of active laws (closure constants)."""
+    ROT = EXPLICIT
+
+    @numba.njit(**_PAR)
+    def rows_pass(pos, nbr, nbr_pair, n_nbr, kind, ktab, shift, periodic, hist, pair_i,
+                  xi_bar, coef_c, w_sum, ginv, kappa, c_ptr, c_idx, c_pair, c_hist, mu,
+                  marker, ids, blk, Lw, Tw, lo, eps, out):
+        """Rows of the mass-scaled stiffness, per thread chunk [lo[t], lo[t+1]).
+
+        out[i] = max over i's translational rows of (Σ trans |A|, Σ rot |A|) and over its
+        rotational rows of (Σ trans |A|, Σ rot |A|); the weight is applied afterwards."""
+        for t in prange(lo.shape[0] - 1):
+            mk = marker[t]
+            idt = ids[t]
+            bl = blk[t]
+            L = Lw[t]
+            T = Tw[t]
+            cnt = np.zeros(1, np.int64)
+            for i in range(lo[t], lo[t + 1]):
+                cnt[0] = 0
+                ki = kind[i]
+                si = _slot(i, mk, idt, bl, cnt)
+                for k in range(n_nbr[i]):
+                    j = nbr[i, k]
+                    kj = kind[j]
+                    p = nbr_pair[i, k]
+                    dx, dy, dz = bond_vector(pos, i, j, p, shift, periodic)
+                    r = sqrt(dx * dx + dy * dy + dz * dz)
+                    nx = dx / r
+                    ny = dy / r
+                    nz = dz / r
+                    ci = KC.PAIR_BASE + kj * KC.NP
+                    cj = KC.PAIR_BASE + ki * KC.NP
+                    b_ij = ktab[ki, ci + KC.P_XI_BETA]
+                    b_ji = ktab[kj, cj + KC.P_XI_BETA]
+                    g_i = ktab[ki, KC.OMEGA0] * ktab[ki, KC.DIM] * ktab[ki, KC.G] / ktab[ki, KC.NDIR]
+                    g_j = ktab[kj, KC.OMEGA0] * ktab[kj, KC.DIM] * ktab[kj, KC.G] / ktab[kj, KC.NDIR]
+                    sj = _slot(j, mk, idt, bl, cnt)
+                    # central pair pieces of U_i and U_j: k_p n nᵀ on u_j − u_i
+                    kp = 2.0 * (g_i * b_ij * b_ij + g_j * b_ji * b_ji)
+                    _add_outer(bl, si, 0, 0, kp, nx, ny, nz, nx, ny, nz)
+                    _add_outer(bl, sj, 0, 0, -kp, nx, ny, nz, nx, ny, nz)
+                    # many-body piece of U_i, row i: 2C_i w_i ⊗ (β_ij n_ij on u_j)
+                    wi0 = -w_sum[i, 0]
+                    wi1 = -w_sum[i, 1]
+                    wi2 = -w_sum[i, 2]
+                    _add_outer(bl, sj, 0, 0, coef_c[i] * b_ij, wi0, wi1, wi2, nx, ny, nz)
+                    # many-body piece of U_j, row i (block −β_ji n_ij on u_i): couples to
+                    # u_j (−Σβn of j) and to every neighbour l of j (β_jl n_jl)
+                    cc = coef_c[j] * b_ji
+                    _add_outer(bl, sj, 0, 0, cc, nx, ny, nz, w_sum[j, 0], w_sum[j, 1],
+                               w_sum[j, 2])
+                    for k2 in range(n_nbr[j]):
+                        l = nbr[j, k2]
+                        ex, ey, ez = bond_vector(pos, j, l, nbr_pair[j, k2], shift, periodic)
+                        rl = sqrt(ex * ex + ey * ey + ez * ez)
+                        bl_ = ktab[kj, KC.PAIR_BASE + kind[l] * KC.NP + KC.P_XI_BETA] / rl
+                        sl = _slot(l, mk, idt, bl, cnt)
+                        _add_outer(bl, sl, 0, 0, -cc * bl_, nx, ny, nz, ex, ey, ez)
+                    # prestress (geometric) stiffness, all directions
+                    a_lo = i if i < j else j
+                    ka = kind[a_lo]
+                    kb = kj if a_lo == i else ki
+                    S = ktab[ka, KC.PAIR_BASE + kb * KC.NP + KC.P_AREA]
+                    ca = ktab[ka, KC.C]
+                    cb = ktab[kb, KC.C]
+                    xa = xi_bar[a_lo]
+                    xb = xi_bar[j if a_lo == i else i]
+                    pc = KC.PAIR_BASE + kb * KC.NP
+                    q_a = (ktab[ka, pc + KC.P_Q_ALPHA] + ktab[ka, pc + KC.P_Q_BETA] * r
+                           + (ktab[ka, KC.B] * xa - ktab[kb, KC.B] * xb) * ktab[ka, pc + KC.P_INV_CSUM])
+                    sig = -ca * (q_a - ktab[ka, KC.A]) + ktab[ka, KC.B] * xa
+                    tau = sqrt(hist[p, 0] ** 2 + hist[p, 1] ** 2 + hist[p, 2] ** 2)
+                    kg = (abs(sig) + tau) * S / r
+                    for a in range(3):
+                        bl[si, a, a] += kg
+                        bl[sj, a, a] -= kg
+                    if SHEAR:
+                        # slip levers from i's and j's side
+                        q_i = q_a if a_lo == i else r - q_a
+                        q_j = r - q_i
+                        kt = ktab[ka, pc + KC.P_GSUM] * S / r
+                        _slip_blocks(nx, ny, nz, q_i, q_j, L)
+                        if AVERAGED:
+                            # |x + y|² ≤ (1+ε)|x|² + (1+1/ε)|y|²: the spin part y is in kappa
+                            kt = (1.0 + eps) * kt
+                        _add_LtL(bl, si, 0, 0, kt, L[0], L[0])
+                        _add_LtL(bl, sj, 0, 0, kt, L[0], L[1])
+                        if ROT:
+                            _add_LtL(bl, si, 0, 3, kt, L[0], L[2])
+                            _add_LtL(bl, sj, 0, 3, kt, L[0], L[3])
+                            _add_LtL(bl, si, 3, 0, kt, L[2], L[0])
+                            _add_LtL(bl, sj, 3, 0, kt, L[2], L[1])
+                            _add_LtL(bl, si, 3, 3, kt, L[2], L[2])
+                            _add_LtL(bl, sj, 3, 3, kt, L[2], L[3])
+                        if BENDING:
+                            kr = ktab[ka, pc + KC.P_KR]
+                            for a in range(3):
+                                bl[si, 3 + a, 3 + a] += kr
+                                bl[sj, 3 + a, 3 + a] -= kr
+                # many-body piece of U_i on u_i itself: 2C_i w_i w_iᵀ
+                _add_outer(bl, si, 0, 0, coef_c[i], w_sum[i, 0], w_sum[i, 1], w_sum[i, 2],
+                           w_sum[i, 0], w_sum[i, 1], w_sum[i, 2])
+                if AVERAGED:
+                    # spin pieces κ_a Θ_aᵀ Θ_a of a ∈ {i} ∪ nbrs(i); row i's block of Θ_a
+                    for k in range(-1, n_nbr[i]):
+                        if k < 0:
+                            a_ = i
+                        else:
+                            a_ = nbr[i, k]
+                        # T = Θ_a's block on u_i
+                        for r_ in range(3):
+                            for c_ in range(3):
+                                T[0, r_, c_] = 0.0
+                        for k2 in range(n_nbr[a_]):
+                            l = nbr[a_, k2]
+                            ex, ey, ez = bond_vector(pos, a_, l, nbr_pair[a_, k2], shift, periodic)
+                            if l == i:
+                                _theta_block(ginv, a_, ex, ey, ez, 1.0, T[1])
+                                for r_ in range(3):
+                                    for c_ in range(3):
+                                        T[0, r_, c_] += T[1, r_, c_]
+                            if a_ == i:
+                                _theta_block(ginv, a_, ex, ey, ez, -1.0, T[1])
+                                for r_ in range(3):
+                                    for c_ in range(3):
+                                        T[0, r_, c_] += T[1, r_, c_]
+                        kap = kappa[a_] * (1.0 + 1.0 / eps)
+                        sa = _slot(a_, mk, idt, bl, cnt)
+                        for k2 in range(n_nbr[a_]):
+                            l = nbr[a_, k2]
+                            ex, ey, ez = bond_vector(pos, a_, l, nbr_pair[a_, k2], shift, periodic)
+                            _theta_block(ginv, a_, ex, ey, ez, 1.0, T[1])
+                            sl = _slot(l, mk, idt, bl, cnt)
+                            _add_LtL(bl, sl, 0, 0, kap, T[0], T[1])
+                            _theta_block(ginv, a_, ex, ey, ez, -1.0, T[1])
+                            _add_LtL(bl, sa, 0, 0, kap, T[0], T[1])
+                if CONTACT:
+                    for k in range(c_ptr[i], c_ptr[i + 1]):
+                        j = c_idx[k]
+                        p = c_pair[k]
+                        kj = kind[j]
+                        dx = pos[j, 0] - pos[i, 0]
+                        dy = pos[j, 1] - pos[i, 1]
+                        dz = pos[j, 2] - pos[i, 2]
+                        r = sqrt(dx * dx + dy * dy + dz * dz)
+                        nx = dx / r
+                        ny = dy / r
+                        nz = dz / r
+                        c_i = ktab[ki, KC.C]
+                        c_j = ktab[kj, KC.C]
+                        S = min(ktab[ki, KC.AREA], ktab[kj, KC.AREA])
+                        kn = c_i * c_j / (c_i + c_j) * S
+                        sj = _slot(j, mk, idt, bl, cnt)
+                        _add_outer(bl, si, 0, 0, kn, nx, ny, nz, nx, ny, nz)
+                        _add_outer(bl, sj, 0, 0, -kn, nx, ny, nz, nx, ny, nz)
+                        tau = sqrt(c_hist[p, 0] ** 2 + c_hist[p, 1] ** 2 + c_hist[p, 2] ** 2)
+                        q_i = ktab[ki, KC.A] * (1.0 + xi_bar[i] * ktab[ki, KC.B] / ktab[ki, KC.TWO_G])
+                        q_j = ktab[kj, KC.A] * (1.0 + xi_bar[j] * ktab[kj, KC.B] / ktab[kj, KC.TWO_G])
+                        sig = max(0.0, (q_i + q_j - r) * c_i * c_j / (c_i + c_j))
+                        kg = (sig + tau) * S / r
+                        for a in range(3):
+                            bl[si, a, a] += kg
+                            bl[sj, a, a] -= kg
+                        if True:   # the contact law always has its tangential spring
+                            q_i = min(max(q_i - sig / c_i, 0.0), r)
+                            q_j = r - q_i
+                            kt = (ktab[ki, KC.G] + ktab[kj, KC.G]) * S / r + mu[ki, kj] * kn
+                            _slip_blocks(nx, ny, nz, q_i, q_j, L)
+                            if AVERAGED:
+                                kt = (1.0 + eps) * kt
+                            _add_LtL(bl, si, 0, 0, kt, L[0], L[0])
+                            _add_LtL(bl, sj, 0, 0, kt, L[0], L[1])
+                            if ROT:
+                                _add_LtL(bl, si, 0, 3, kt, L[0], L[2])
+                                _add_LtL(bl, sj, 0, 3, kt, L[0], L[3])
+                                _add_LtL(bl, si, 3, 0, kt, L[2], L[0])
+                                _add_LtL(bl, sj, 3, 0, kt, L[2], L[1])
+                                _add_LtL(bl, si, 3, 3, kt, L[2], L[2])
+                                _add_LtL(bl, sj, 3, 3, kt, L[2], L[3])
+                # row sums of |A| (mass-scaled), then reset the markers
+                inv_mi = ktab[ki, KC.INV_MASS]
+                inv_ji = ktab[ki, KC.INV_INERTIA]
+                tt = 0.0
+                tr = 0.0
+                rt = 0.0
+                rr = 0.0
+                for a in range(3):
+                    st = 0.0
+                    sr = 0.0
+                    ut = 0.0
+                    ur = 0.0
+                    for s in range(cnt[0]):
+                        kk = kind[idt[s]]
+                        sm = sqrt(inv_mi * ktab[kk, KC.INV_MASS])
+                        for c in range(3):
+                            st += abs(bl[s, a, c]) * sm
+                        if ROT:
+                            smj = sqrt(inv_mi * ktab[kk, KC.INV_INERTIA])
+                            sjm = sqrt(inv_ji * ktab[kk, KC.INV_MASS])
+                            sjj = sqrt(inv_ji * ktab[kk, KC.INV_INERTIA])
+                            for c in range(3):
+                                sr += abs(bl[s, a, 3 + c]) * smj
+                                ut += abs(bl[s, 3 + a, c]) * sjm
+                                ur += abs(bl[s, 3 + a, 3 + c]) * sjj
+                    tt = max(tt, st)
+                    tr = max(tr, sr)
+                    rt = max(rt, ut)
+                    rr = max(rr, ur)
+                out[i, 0] = tt
+                out[i, 1] = tr
+                out[i, 2] = rt
+                out[i, 3] = rr
+                for s in range(cnt[0]):
+                    mk[idt[s]] = -1
+
+    return rows_pass
+
+
+_ROWS: dict = {}
+
+
+def _rows_kernel(shear, explicit, averaged, bending, contact):
+    key = (shear, explicit, averaged, bending, contact)
+    if key not in _ROWS:
+        _ROWS[key] = _build_rows(*key)
+    return _ROWS[key]
+
+
+@numba.njit(**JIT_FLAGS)
+def _kappa(n, pair_i, pair_j, pos, shift, periodic, kind, ktab, kappa):
+    """Averaged rotation: κ_a = Σ_pairs 2 k_t q_a² (the spin part y = n × (q_a θ_a + q_b θ_b)
+    of the slip: |y|² ≤ 2 q_a² |θ_a|² + 2 q_b² |θ_b|²; times (1 + 1/ε) in the row pass)."""
+    for a in range(n):
+        kappa[a] = 0.0
+    for p in range(pair_i.shape[0]):
+        a = pair_i[p]
+        b = pair_j[p]
+        dx, dy, dz = bond_vector(pos, a, b, p, shift, periodic)
+        r = sqrt(dx * dx + dy * dy + dz * dz)
+        ka = kind[a]
+        col = KC.PAIR_BASE + kind[b] * KC.NP
+        q_a = ktab[ka, col + KC.P_Q_ALPHA] + ktab[ka, col + KC.P_Q_BETA] * r
+        q_b = r - q_a
+        kt = ktab[ka, col + KC.P_GSUM] * ktab[ka, col + KC.P_AREA] / r
+        kappa[a] += 2.0 * kt * q_a * q_a
+        kappa[b] += 2.0 * kt * q_b * q_b
+
+
+@numba.njit(**JIT_FLAGS)
+def _kappa_contacts(ptr, idx, pos, kind, ktab, xi_bar, mu, kappa):
+    """Averaged rotation: the listed contacts' share of κ (their slip has the same spin
+    part; tangential stiffness (G_a + G_b) S/r + μ k_n, levers q^free)."""
+    for i in range(ptr.shape[0] - 1):
+        ki = kind[i]
+        for k in range(ptr[i], ptr[i + 1]):
+            j = idx[k]
+            kj = kind[j]
+            dx = pos[j, 0] - pos[i, 0]
+            dy = pos[j, 1] - pos[i, 1]
+            dz = pos[j, 2] - pos[i, 2]
+            r = sqrt(dx * dx + dy * dy + dz * dz)
+            c_i = ktab[ki, KC.C]
+            c_j = ktab[kj, KC.C]
+            S = min(ktab[ki, KC.AREA], ktab[kj, KC.AREA])
+            kt = (ktab[ki, KC.G] + ktab[kj, KC.G]) * S / r + mu[ki, kj] * c_i * c_j / (c_i + c_j) * S
+            q_i = min(ktab[ki, KC.A] * (1.0 + xi_bar[i] * ktab[ki, KC.B] / ktab[ki, KC.TWO_G]), r)
+            kappa[i] += 2.0 * kt * q_i * q_i
+
+
+@numba.njit(**JIT_FLAGS)
+def _max_rows(rows, w):
+    """max over automata of the weighted row bound (1/s²)."""
+    best = 0.0
+    for i in range(rows.shape[0]):
+        v = max(rows[i, 0] + w * rows[i, 1], rows[i, 2] / w + rows[i, 3])
+        if v > best:
+            best = v
+    return best
+
+
+def best_weight(rows: np.ndarray, rotation: bool) -> tuple:
+    """(λ bound, w): the rotational weight minimising the max row bound (convex in w:
+    golden-section search on log w)."""
+    if not rotation:
+        return float(_max_rows(rows, 1.0)), 1.0
+    lo, hi = np.log(1e-3), np.log(1e3)
+    phi = 0.5 * (np.sqrt(5.0) - 1.0)
+    a, b = hi - phi * (hi - lo), lo + phi * (hi - lo)
+    fa, fb = _max_rows(rows, np.exp(a)), _max_rows(rows, np.exp(b))
+    for _ in range(40):
+        if fa <= fb:
+            hi, b, fb = b, a, fa
+            a = hi - phi * (hi - lo)
+            fa = _max_rows(rows, np.exp(a))
+        else:
+            lo, a, fa = a, b, fb
+            b = lo + phi * (hi - lo)
+            fb = _max_rows(rows, np.exp(b))
+    w = float(np.exp(a if fa <= fb else b))
+    return float(min(fa, fb)), w
+
+
+class Workspace:
+    """Buffers of the bound for one system (allocated once, reused on re-derivation)."""
+
+    def __init__(self, n: int, width: int, n_contact_max: int = 0):
+        self.threads = numba.get_num_threads()
+        t = self.threads
+        self.xi_bar = np.zeros(n)
+        self.coef_c = np.zeros(n)
+        self.w_sum = np.zeros((n, 3))
+        self.ginv = np.zeros((n, 6))
+        self.kappa = np.zeros(n)
+        self.rows = np.zeros((n, 4))
+        self.marker = np.full((t, n), -1, np.int64)
+        self.resize(width)
+        self.L = np.zeros((t, 4, 3, 3))
+        self.T = np.zeros((t, 2, 3, 3))
+        self.lo = np.linspace(0, n, t + 1).astype(np.int64)
+
+    def resize(self, width: int) -> None:
+        """Local slots per row: the two-hop neighbourhood (+ contacts)."""
+        if getattr(self, "width", -1) < width:
+            self.width = width
+            self.ids = np.zeros((self.threads, width), np.int64)
+            self.blk = np.zeros((self.threads, width, 6, 6))
+
+
+def stiffness_bound(system, ws: Workspace | None = None, eps: float = 1.0) -> tuple:
+    """Upper bound on λ_max(M⁻¹K) (1/s²) of ``system`` at its current state.
+
+    Returns (StableBound, Workspace); pass the workspace back to re-derive without
+    allocating.
+    """
+    t0 = time.perf_counter()
+    cfg = system.physics().kernel
+    explicit = cfg.rotation == "explicit"
+    averaged = cfg.rotation == "averaged"
+    shear = cfg.shear
+    bending = cfg.bending and explicit
+    n = system.n
+    width_nbr = system.nbr.shape[1]
+    cl = system.contacts if cfg.contact else None
+    c_count_max = 0
+    if cl is not None:
+        cl.update(system.positions)
+        c_count_max = int(np.diff(cl.ptr).max()) if cl.count else 0
+    width = 1 + width_nbr + width_nbr * width_nbr + c_count_max + 1
+    if ws is None or ws.rows.shape[0] != n or ws.threads != numba.get_num_threads():
+        ws = Workspace(n, width)
+    ws.resize(width)
+    periodic = system.periodic is not None
+    pos = system.positions
+    _star_pass(pos, system.nbr, system.nbr_pair, system.n_nbr, system.kind, system.ktab,
+               system.shift, periodic, averaged, ws.xi_bar, ws.coef_c, ws.w_sum, ws.ginv)
+    if averaged:      # without shear the linked pairs have no slip spring (only contacts)
+        none = np.zeros(0, np.int32)
+        _kappa(n, system.pair_i if shear else none, system.pair_j if shear else none, pos,
+               system.shift, periodic, system.kind, system.ktab, ws.kappa)
+    if cl is not None and cl.count:
+        c_ptr, c_idx, c_pair, c_hist = cl.ptr, cl.idx, cl.pair, cl.history_all
+        if averaged:
+            _kappa_contacts(c_ptr, c_idx, pos, system.kind, system.ktab, ws.xi_bar,
+                            system.mu_table, ws.kappa)
+    else:
+        c_ptr, c_idx, c_pair, c_hist = (np.zeros(n + 1, np.int32), np.zeros(1, np.int32),
+                                        np.zeros(1, np.int32), np.zeros((1, 5)))
+    rows_pass = _rows_kernel(shear, explicit, averaged, bending, cl is not None)
+    hist = system.history if system.n_pairs else np.zeros((1, 6))
+    rows_pass(pos, system.nbr, system.nbr_pair, system.n_nbr, system.kind, system.ktab,
+              system.shift, periodic, hist, system.pair_i, ws.xi_bar, ws.coef_c, ws.w_sum,
+              ws.ginv, ws.kappa, c_ptr, c_idx, c_pair, c_hist, system.mu_table, ws.marker,
+              ws.ids, ws.blk, ws.L, ws.T, ws.lo, eps, ws.rows)
+    lam, w = best_weight(ws.rows, explicit)
+    return StableBound(lam=lam, weight=w, seconds=time.perf_counter() - t0, rows=ws.rows), ws
