@@ -1,8 +1,22 @@
 """Plain-numpy reference of the MCA step's passes (slow, vectorised over pairs).
 
-It is written independently of the numba kernels from the formulas of design/mca-model.md
-§2–5 (pair by pair, not automaton by automaton), so a test comparing the two checks the
-kernels' gather, the canonical ordering, the history update and the torques.
+It is written pair by pair (not automaton by automaton) from the formulas of
+design/mca-model.md §2–5, so a test comparing the two checks the kernels' gather, the
+canonical ordering, the history update and the torques. It is NOT independent of the
+kernels' modelling choices where the spec leaves one open; there it copies them, and an
+agreement says nothing about the choice itself:
+
+- mixed pairs: contact area min(S_a, S_b), viscosities averaged, bending stiffness
+  (G_a + G_b) S²/(12 (a_a + a_b));
+- the shear-rate form (G_a + G_b)(ω_ab − (q_a ω_a + q_b ω_b)/r) × n (lever-weighted, equal
+  to the spec's −(G_a γ̇_a + G_b γ̇_b) only for equal automata), evaluated on the mid-step
+  axis x − dt/2 Δv, and the objective update of τ and M (second-order rotation);
+- free directions counted with the zero-traction strain ξ̄ B/(2G) (§5 at P_ext = 0);
+- averaged rotation as the least-squares spin I_g⁻¹ Σ r × Δv (with a 1e-9 regularisation);
+- interface bonds: the law at r − δ, the gap δ shared in proportion to the sizes.
+
+Spec-level checks written from the formulas alone (no kernel choice involved) are in
+tests/mca/test_spec_laws.py.
 """
 from __future__ import annotations
 

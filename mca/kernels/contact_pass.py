@@ -24,7 +24,7 @@ not enter the automata's mean strains ξ̄ (the contact direction still counts a
 surface with the zero-traction strain), so it raises no pressure P = −K D ξ̄. A pressed,
 unbonded interface is therefore c_a c_b/(c_a + c_b) per unit overlap and area stiff normal
 to it — 2G/d for equal automata — against (K + 4G/3)/d for a bonded layer (steel: 0.57 of
-it; measured 0.925·2G/d on a pressed SC column, tests/mca/test_contact_stiffness.py). The
+it; measured 0.93·2G/d on a pressed SC column, tests/mca/test_contact_stiffness.py). The
 contact eigenfrequencies scale with the square root of that stiffness. Why: the model
 defines the pressure for bonded neighbourhoods (mca-model §3); counting contacts in ξ̄ would
 couple every contact to all its automata's bonds inside the contact pass (a many-body

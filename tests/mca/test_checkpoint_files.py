@@ -92,4 +92,5 @@ def test_positions_stay_a_live_view_after_an_odd_number_of_steps():
     for steps in (1, 2, 3):
         s.advance(steps)
         assert s.positions is held and s.half_step_velocities is vel
-    np.testing.assert_allclose(held[:, 0] - s.reference_positions[:, 0], 6 * s.dt * 1.0, rtol=1e-12)
+    # six drifts of dt·v: round-off of x + dt v at x ~ mm, measured 5.6e-19 m
+    np.testing.assert_allclose(held[:, 0] - s.reference_positions[:, 0], 6 * s.dt * 1.0, rtol=0, atol=2e-18)

@@ -84,7 +84,7 @@ def test_coating_under_tension_is_two_springs_in_series():
     force = s.apply_pressure(top, -sigma, "+z")      # tension: pulls along +z
     s.set_damping(0.05)
     s.set_dt(0.5 * s.stable_dt())
-    s.advance(12000)
+    s.advance(18000)                    # relaxed: the ratio settles to 1e-9 by 15000 steps
     u = (s.positions[top, 2] - s.reference_positions[top, 2]).mean()
     area = 25 * D * D
     # lengths to the mid-plane of the interface bonds; a bond of rest length r0 has the
@@ -94,8 +94,8 @@ def test_coating_under_tension_is_two_springs_in_series():
     series = -force / area * (L_s / STEEL.E + L_c / ZRO2.E)
     assert u / series == pytest.approx(1.0, abs=0.02)
     # the load is transmitted: the bonds pull the held layer up by the applied pull
-    # (measured 1.9e-8 relative: what the damped relaxation leaves)
-    assert s.reaction(bottom)[2] == pytest.approx(-force, rel=6e-8)
+    # (measured 1.3e-12 .. 2.9e-12 relative from 18000 steps on)
+    assert s.reaction(bottom)[2] == pytest.approx(-force, rel=1e-11)
 
 
 def test_bodies_of_a_group_do_not_pass_through_each_other():
