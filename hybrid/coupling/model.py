@@ -81,12 +81,21 @@ class CoupledStep:
         self.t += dt
         self.step_count += 1
 
-    def advance(self, n_steps: int, check_every: int = 100) -> None:
-        """``n_steps`` coupled steps; the ties' residual is checked every ``check_every``."""
-        for k in range(int(n_steps)):
+    def advance(self, n_steps: int, check_every: int = 100, sample: bool = True) -> None:
+        """``n_steps`` coupled steps; the ties' residual is checked every ``check_every``;
+        ``sample``: the last step samples the energies (``energies()`` then reports them)."""
+        n_steps = int(n_steps)
+        for k in range(n_steps):
+            if sample and k + 1 == n_steps:
+                self.request_energies()
             self.step()
             if (k + 1) % check_every == 0 or k + 1 == n_steps:
                 self._check()
+
+    def request_energies(self) -> None:
+        """Make the next step sample both sides' energies at its start t_n."""
+        self.discrete.request_energies()
+        self.continuum.request_energies()
 
     def _check(self) -> None:
         va = self.discrete.overlap_velocity(self._va)
@@ -101,7 +110,8 @@ class CoupledStep:
         self.max_residual = max(self.max_residual, float(np.max(np.abs(g))) / scale if g.size else 0.0)
 
     def energies(self) -> dict:
-        """Weighted energies of both sides (J) and their sum ``total``.
+        """Weighted energies of both sides (J) at t_n of the last (sampled) step and their
+        sum ``total``.
 
         The ties' forces do no net work (g = 0 after every substep), so ``total`` is the
         conserved quantity; nothing is booked to balance it.

@@ -39,8 +39,12 @@ class Participant(Protocol):
     def overlap_inverse_mass(self) -> np.ndarray:
         """(n_o, 3) inverse weighted mass per overlap dof (1/kg); 0 where a dof is prescribed."""
 
+    def request_energies(self) -> None:
+        """Prepare to report the energies at the start t_n of the next step."""
+
     def energies(self) -> dict:
-        """Weighted energies (J) at the last completed step; key ``total`` at least."""
+        """Weighted energies (J) at the start t_n of the last step (sampled after
+        ``request_energies``); key ``total`` at least."""
 
     def checkpoint(self):
         """An object that ``restore`` accepts and that brings the state back bit-identically."""

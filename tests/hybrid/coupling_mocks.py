@@ -33,6 +33,9 @@ class LinearNetwork:
                               return_eigenvectors=False)[0]
         return 2.0 / np.sqrt(lam)
 
+    def request_energies(self):
+        """Energies are always at hand."""
+
     def kick(self, dt):
         self._u_n[:] = self.u
         self._v_old[:] = self.v

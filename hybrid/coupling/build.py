@@ -1,0 +1,121 @@
+"""Build a coupled model of a box body from a ``partition.Layout``.
+
+layout → lattice over zone ∪ overlap (one body of automata, weights set) → gmsh mesh of the
+body with the zone as a hole and the overlap as a volume → continuum solver weighted by
+1 − α → tied automata located in the mesh (P1 weights) → ties → ``HybridModel``.
+
+Tied automata inside the zone (possible for packings whose rows do not fall on the zone's
+faces: a pair reaching out of the zone has a midpoint weight below 1) lie outside the mesh;
+they are given the P1 weights of the nearest overlap cell, extrapolated (rows still sum to 1
+and reproduce linear fields), at most a fraction of an automaton beyond the cavity wall.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+
+from hybrid.coupling.constraint import VelocityTie
+from hybrid.coupling.model import CoupledStep
+from hybrid.coupling.overlap import AutomataWeights, automata_weights
+from hybrid.coupling.partition import Layout
+from hybrid.coupling.sides import ContinuumSide, DiscreteSide
+from mca.errors import InputError
+
+
+@dataclass
+class HybridModel:
+    """A coupled model: ``system`` (mca.system.System), ``solver`` (fem ExplicitSolver),
+    ``step`` (CoupledStep: advance, energies, checkpoint), ``layout``, ``weights``
+    (AutomataWeights), ``mesh`` (fem.mesh_io.TaggedMesh), ``interpolation`` (N, sparse)."""
+
+    layout: Layout
+    system: object
+    solver: object
+    mesh: object
+    weights: AutomataWeights
+    overlap_nodes: np.ndarray
+    interpolation: object
+    step: CoupledStep
+
+    def stable_dt(self) -> float:
+        return self.step.stable_dt()
+
+    def advance(self, n_steps: int, **kwargs) -> None:
+        self.step.advance(n_steps, **kwargs)
+
+    def energies(self) -> dict:
+        return self.step.energies()
+
+    def checkpoint(self) -> dict:
+        return self.step.checkpoint()
+
+    def restore(self, state) -> None:
+        self.step.restore(state)
+
+
+def build_hybrid(layout: Layout, material, packing: str = "sc", *, rotation: str = "explicit",
+                 conditions=(), dt_factor: float = 0.9, ramp: str = "linear",
+                 system_options=None, solver_options=None) -> HybridModel:
+    """The coupled model of ``layout`` for one isotropic material.
+
+    Args:
+        layout: partition.Layout.
+        material: mca.materials.Material (K, G, rho; the continuum gets the same constants).
+        packing: packing of the automata.
+        rotation: rotation mode of the automata.
+        conditions: fem.bcs conditions on the body's faces (names x-min ... z-max); faces of
+            the discrete zone that lie on the body's surface are the automata's to load.
+        dt_factor: step as a fraction of the smaller stable step.
+        system_options, solver_options: extra keyword arguments of System / ExplicitSolver.
+    """
+    from fem.explicit import ExplicitSolver, Material as FemMaterial
+    from fem.mesh_io import build_mesh
+    from mca.system import Body, System
+
+    alpha = layout.ramp(ramp)
+    system = System([Body("discrete", layout.lattice_box, material, packing, layout.d)],
+                    rotation=rotation, **(system_options or {}))
+    weights = automata_weights(alpha, system.reference_positions, system.pair_i, system.pair_j)
+    system.set_weights(weights.mass, weights.pair)
+    mesh = build_mesh("box-with-cavity", **layout.mesh_parameters())
+    solver = ExplicitSolver(mesh.mesh, FemMaterial(material.rho, material.K, material.G),
+                            conditions, mesh.facet_tags, mesh.names,
+                            weight=lambda x: 1.0 - alpha(np.asarray(x).T),
+                            **(solver_options or {}))
+    N_full = tie_interpolation(solver, system.reference_positions[weights.tied], layout.d)
+    nodes = np.unique(N_full.indices).astype(np.int32)
+    N = N_full[:, nodes].tocsr()
+    discrete, continuum = DiscreteSide(system, weights.tied), ContinuumSide(solver, nodes)
+    tie = VelocityTie(N, discrete.overlap_inverse_mass(), continuum.overlap_inverse_mass())
+    step = CoupledStep(discrete, continuum, tie, dt_factor)
+    return HybridModel(layout, system, solver, mesh, weights, nodes, N, step)
+
+
+def tie_interpolation(solver, points: np.ndarray, d: float):
+    """(n_points, n_nodes) CSR P1 weights of the tied automata (reference positions, m).
+
+    Points outside the mesh (inside the zone, at most ~d from the cavity wall) get the
+    extrapolated weights of the nearest cell by centroid; farther ones are refused.
+    """
+    from scipy.spatial import cKDTree
+
+    from fem.locate import barycentric
+
+    loc = solver.locate_points(points, allow_outside=True)
+    N = loc.operator().tolil()
+    out = np.flatnonzero(loc.outside)
+    if len(out):
+        centroids = solver.X[solver.cells].mean(axis=1)
+        _, cell = cKDTree(centroids).query(points[out])
+        w = barycentric(solver.X[solver.cells[cell]], points[out])
+        reach = -w.min(axis=1)               # how far outside, in units of the cell height
+        if np.any(reach > 1.0):
+            k = out[int(np.argmax(reach))]
+            raise InputError(f"coupling: tied automaton at {np.round(points[k], 9).tolist()} m "
+                             "lies more than one element outside the overlap mesh")
+        for row, c, wr in zip(out, cell, w):
+            for node, val in zip(solver.cells[c], wr):
+                N[row, node] = val
+    return sp.csr_matrix(N)
