@@ -12,6 +12,7 @@ TARGETS = {
     "fem": "FEM explicit step cost per cell, hypoelastic vs linear path, with the split",
     "contact": "MCA contact detection share of a sliding step",
     "lab": "virtual material lab: error of every modulus versus wall time, by packing and size",
+    "hybrid": "full MCA vs the hybrid (MCA zone + overlap + FEM): wall time, memory, probe error",
 }
 
 

@@ -96,8 +96,9 @@ def build_hybrid(layout: Layout, material, packing: str = "sc", *, rotation: str
 def tie_interpolation(solver, points: np.ndarray, d: float):
     """(n_points, n_nodes) CSR P1 weights of the tied automata (reference positions, m).
 
-    Points outside the mesh (inside the zone, at most ~d from the cavity wall) get the
-    extrapolated weights of the nearest cell by centroid; farther ones are refused.
+    Points outside the mesh (inside the zone, within two automaton sizes of the cavity
+    wall) get the extrapolated weights of the nearest cell by centroid; farther ones are
+    refused (the ties would reach into the zone beyond what its edge rows need).
     """
     from scipy.spatial import cKDTree
 
@@ -108,14 +109,19 @@ def tie_interpolation(solver, points: np.ndarray, d: float):
     out = np.flatnonzero(loc.outside)
     if len(out):
         centroids = solver.X[solver.cells].mean(axis=1)
-        _, cell = cKDTree(centroids).query(points[out])
+        dist, cell = cKDTree(centroids).query(points[out])
         w = barycentric(solver.X[solver.cells[cell]], points[out])
-        reach = -w.min(axis=1)               # how far outside, in units of the cell height
-        if np.any(reach > 1.0):
-            k = out[int(np.argmax(reach))]
+        if np.any(dist > 2.0 * d + _cell_size(solver, cell[np.argmax(dist)])):
+            k = out[int(np.argmax(dist))]
             raise InputError(f"coupling: tied automaton at {np.round(points[k], 9).tolist()} m "
-                             "lies more than one element outside the overlap mesh")
+                             f"lies {dist.max():.3g} m from the overlap mesh (more than 2 d)")
         for row, c, wr in zip(out, cell, w):
             for node, val in zip(solver.cells[c], wr):
                 N[row, node] = val
     return sp.csr_matrix(N)
+
+
+def _cell_size(solver, cell: int) -> float:
+    """Longest edge of one cell (m)."""
+    P = solver.X[solver.cells[cell]]
+    return float(max(np.linalg.norm(P[i] - P[j]) for i in range(4) for j in range(i)))

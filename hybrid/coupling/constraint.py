@@ -1,16 +1,23 @@
 """Velocity ties of overlap automata to the interpolated continuum, with exact multipliers.
 
-For overlap automaton a (weighted inverse mass 1/m̃_a) hosted by continuum cell e with P1
-weights N_I(X_a) (fixed, from the reference configuration), the constraint is
+For overlap automaton a (weighted mass m̃_a) hosted by continuum cell e with P1 weights
+N_I(X_a) (fixed, from the reference configuration), the constraint is
 g_a = v_a − Σ_I N_I(X_a) v_I = 0 per component. With trial half-step velocities v*, the
-multipliers (impulses per unit of dt, folded into λ') solve, per component c,
+multipliers solve, per component,
 
-    A_c λ'_c = g*_c,     A_c = diag(1/m̃_a,c) + N diag(1/M̃_I,c) Nᵀ,
+    A λ' = g*,     A = diag(1/m̃_a) + N diag(1/M̃_I) Nᵀ,
 
-and the corrections are Δv_a = −λ'_a/m̃_a, Δv_I = +(Nᵀλ')_I/M̃_I, so g = 0 after them. A_c is
-symmetric positive definite (1/m̃ > 0); it is factorised once (scipy sparse LU of the
-assembled matrix: its bandwidth follows the automata's order) and reused every step.
-A prescribed continuum dof has 1/M̃ = 0: the automata follow it and it does not move.
+and the corrections are Δv_a = −λ'_a/m̃_a, Δv_I = +(Nᵀλ')_I/M̃_I, so that g = 0 after them.
+A is n_a × n_a and, since every node is shared by tens of automata, far from sparse; the
+same corrections follow from the Woodbury identity with a system the size of the overlap
+nodes instead:
+
+    (diag(M̃) + Nᵀ diag(m̃) N) Δv_I = Nᵀ diag(m̃) g*,     Δv_a = N Δv_I − g*,
+
+i.e. the new nodal velocities conserve the momentum of nodes and tied automata together
+(M̃ v_I + Nᵀ m̃ v_a) and the tied automata take the interpolated velocity. The nodal matrix
+has the sparsity of a P1 mass matrix; it is factorised once (scipy sparse LU) and reused
+every step. A prescribed continuum dof (1/M̃ = 0) is not corrected: its column drops out.
 
 A lumped (row-sum) operator is not offered: design/coupling.md measured it dissipative
 and not patch-test exact.
@@ -49,9 +56,10 @@ class VelocityTie:
         if n_a and np.max(np.abs(rows - 1.0)) > 1e-9:
             raise InputError(f"coupling: interpolation rows must sum to 1 (worst "
                              f"{rows[np.argmax(np.abs(rows - 1))]:.6g})")
+        self.mass_a = 1.0 / self.inv_a
         self._solvers = self._factorise()
         self._g = np.zeros((n_a, 3))
-        self._lam = np.zeros((n_a, 3))
+        self._p = np.zeros((n_I, 3))
         self.dv_a = np.zeros((n_a, 3))
         self.dv_I = np.zeros((n_I, 3))
 
@@ -59,21 +67,18 @@ class VelocityTie:
     def n_tied(self) -> int:
         return self.N.shape[0]
 
-    def _operator(self, c: int):
-        A = sp.diags(self.inv_a[:, c]) + self.N @ sp.diags(self.inv_I[:, c]) @ self.NT
-        return A.tocsc()
-
     def _factorise(self):
-        """One factorisation per distinct component operator (usually one for all three)."""
+        """Per component: (free nodes, LU of the nodal system over them); components with
+        the same masses and the same prescribed dofs share one factorisation."""
         solvers, seen = [], {}
         for c in range(3):
-            key = (self.inv_a[:, c].tobytes(), self.inv_I[:, c].tobytes())
+            free = np.flatnonzero(self.inv_I[:, c] > 0)
+            key = (self.mass_a[:, c].tobytes(), self.inv_I[:, c].tobytes())
             if key not in seen:
-                A = self._operator(c)
-                if A.shape[0]:
-                    seen[key] = ("lu", spla.splu(A))
-                else:
-                    seen[key] = ("diag", np.zeros(0))
+                Nf = self.N[:, free]
+                K = (sp.diags(1.0 / self.inv_I[free, c])
+                     + Nf.T @ sp.diags(self.mass_a[:, c]) @ Nf).tocsc()
+                seen[key] = (free, spla.splu(K) if len(free) else None)
             solvers.append(seen[key])
         return solvers
 
@@ -90,9 +95,11 @@ class VelocityTie:
         Returns views of internal buffers (valid until the next call).
         """
         g = self.residual(v_a, v_I)
-        for c, (kind, op) in enumerate(self._solvers):
-            self._lam[:, c] = op * g[:, c] if kind == "diag" else op.solve(g[:, c])
-        np.multiply(self._lam, self.inv_a, out=self.dv_a)
-        np.negative(self.dv_a, out=self.dv_a)
-        np.multiply(self.NT @ self._lam, self.inv_I, out=self.dv_I)
+        self._p[:] = self.NT @ (self.mass_a * g)
+        self.dv_I[:] = 0.0
+        for c, (free, lu) in enumerate(self._solvers):
+            if lu is not None:
+                self.dv_I[free, c] = lu.solve(self._p[free, c])
+        self.dv_a[:] = self.N @ self.dv_I
+        self.dv_a -= g
         return self.dv_a, self.dv_I

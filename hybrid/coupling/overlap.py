@@ -2,14 +2,20 @@
 
 Given the ramp α(x) and the lattice (reference centres X_a, linked pairs (i, j)):
 
-* pair weight w_ab = α at the pair's midpoint (its force, torques and, through the
-  engine's default, its share of the many-body term are scaled by it);
+* pair weight w_ab = α at the pair's midpoint (its force, torques and dissipation);
+* many-body weight w̄_a = the mean of a's pair weights (the engine's default,
+  ``System.set_weights``: α(X_a) in the bulk of a linear ramp);
 * mass weight w_a = α(X_a), floored at ``MASS_FLOOR`` so no automaton has zero mass;
-* tied automata: every automaton whose own weight or any of whose pair weights is below 1.
-  An automaton whose bonds all carry weight 1 feels exactly the unweighted forces and is
-  left free; every other one carries a ghost force of the weighting and must be tied, or
-  the patch test fails (the 1-D prototype measured 1.3 % of the bond force on an untied
-  automaton at the zone edge).
+* tied automata: every automaton on which a weighted term acts — its own mass or one of its
+  pairs weighted below 1, or the many-body term of itself or of a neighbour (the mean-strain
+  energy Φ_j of automaton j pulls on all of j's neighbours) weighted below 1. Any other
+  automaton feels exactly the unweighted forces and is left free; every weighted one
+  carries a ghost force of the weighting and must be tied, or the patch test fails (an
+  untied automaton at the zone edge took 1.3 % of the bond force in the 1-D prototype, and
+  its missing many-body share gave the 3-D zone a 0.5 % low stress under hydrostatic
+  strain). The closure reaches half a row into the zone (its boundary row, whose
+  neighbours' many-body terms are weighted): those automata lie in the cavity of the mesh
+  and are tied through the extrapolated P1 field of the nearest overlap cell.
 
 With the lattice of ``partition.Layout`` the lowest own weight is d/(2δ) (centres lie d/2
 inside the shell's outer faces), so the floor only guards odd lattices.
@@ -47,8 +53,13 @@ def automata_weights(ramp, X: np.ndarray, pair_i: np.ndarray, pair_j: np.ndarray
     X = np.asarray(X, float)
     alpha = ramp(X)
     pair = ramp(0.5 * (X[pair_i] + X[pair_j])) if len(pair_i) else np.zeros(0)
-    below = alpha < 1.0
-    weak = pair < 1.0
+    n = len(X)
+    links = np.bincount(pair_i, minlength=n) + np.bincount(pair_j, minlength=n)
+    total = np.bincount(pair_i, pair, n) + np.bincount(pair_j, pair, n)
+    many_body = np.divide(total, links, out=alpha.copy(), where=links > 0)
+    weak_mb = many_body < 1.0
+    below = (alpha < 1.0) | weak_mb
+    weak = (pair < 1.0) | weak_mb[pair_i] | weak_mb[pair_j]
     below[pair_i[weak]] = True
     below[pair_j[weak]] = True
     mass = np.maximum(alpha, MASS_FLOOR)

@@ -8,10 +8,13 @@ step and the correction moves the corrected automata by dt·Δv as well
 (``System.correct_half_step_velocities``): the same state as correcting before the drift.
 
 Energies are reported at the level t_n of the last completed step's start, as the
-continuum solver does: the automata's elastic energy is evaluated before the kick (only on
-steps where a sample was requested, ``request_energies``), their translational kinetic
-energy afterwards from the mean of the two half-step velocities, ties included
-(``System.get_step_start_velocities``).
+continuum solver does, on steps where a sample was requested (``request_energies``): the
+elastic energy at x_n and the kinetic energy in the form leapfrog conserves exactly for a
+linear system, ½ v_{n−½}·M v_{n+½} (likewise for spins), on both sides. The plain form
+½ M |v_n|² with v_n the mean of the half steps fluctuates by O((ω Δt)²) of the energy in
+the fastest modes (measured up to 0.9 % on the test block, whose impulse excites modes
+near the mesh cut-off); the product form is the quantity whose sum over both sides the
+coupled scheme conserves (to round-off for the linear 1-D prototype).
 """
 from __future__ import annotations
 
@@ -26,10 +29,10 @@ class DiscreteSide:
     def __init__(self, system, tied):
         self.system = system
         self.tied = np.ascontiguousarray(tied, dtype=np.int64)
-        self._all = np.arange(system.n, dtype=np.int64)
-        self._v_all = np.zeros((system.n, 3))
         self._want_energy = False
         self._pre = None          # energies at x_n of the sampled step (before its kick)
+        self._v_prev = np.zeros((system.n, 3))   # v^{n−1/2}, ω^{n−1/2} of the sampled step
+        self._w_prev = np.zeros((system.n, 3))
 
     def stable_dt(self) -> float:
         return self.system.stable_dt()
@@ -44,6 +47,8 @@ class DiscreteSide:
             s.set_dt(dt)
         if self._want_energy:
             self._pre = s.energies()
+            self._v_prev[:] = s.half_step_velocities
+            self._w_prev[:] = s.angular_velocities
             self._want_energy = False
         else:
             self._pre = None
@@ -70,11 +75,14 @@ class DiscreteSide:
         """Weighted energies (J) at t_n of the last step; needs ``request_energies`` before it."""
         if self._pre is None:
             raise InputError("energies: request_energies() before the step to be sampled")
+        s = self.system
         e = dict(self._pre)
-        v = self.system.get_step_start_velocities(self._all, self._v_all)
-        kin_t = 0.5 * float(np.sum(self.system.mass[:, None] * v * v))
-        e["kinetic"] += kin_t - e["kinetic_translational"]
-        e["kinetic_translational"] = kin_t
+        e["kinetic_translational"] = 0.5 * float(np.sum(s.mass[:, None] * self._v_prev
+                                                        * s.half_step_velocities))
+        if e["kinetic_rotational"]:
+            e["kinetic_rotational"] = 0.5 * float(np.sum(s.inertia[:, None] * self._w_prev
+                                                         * s.angular_velocities))
+        e["kinetic"] = e["kinetic_translational"] + e["kinetic_rotational"]
         e["total"] = e["kinetic"] + e["elastic"]
         return e
 
@@ -117,13 +125,21 @@ class ContinuumSide:
         return self.solver.get_inverse_masses(self.nodes, out)
 
     def energies(self) -> dict:
-        """Weighted kinetic + stored elastic energy (J) at t_n of the last step.
+        """Weighted kinetic (product form, see the module) + stored elastic energy (J) at
+        t_n of the last step; ``kinetic_mean_velocity`` is the solver's own kinetic energy.
 
         The ties' corrections are booked by the solver as external work; the coupled
         balance needs the plain sum, so ``total`` leaves them out.
         """
-        e = self.solver.energies()
-        return dict(e, total=e["kinetic"] + e["stored_elastic"])
+        f = self.solver
+        e = f.energies()
+        state = f.state()
+        owned = 3 * f.n_owned_nodes
+        kin = 0.5 * float(np.sum((f.m * state["v_old"] * state["v"])[:owned]))
+        if f.comm.size > 1:
+            kin = f.comm.allreduce(kin)
+        return dict(e, kinetic_mean_velocity=e["kinetic"], kinetic=kin,
+                    total=kin + e["stored_elastic"])
 
     def checkpoint(self):
         return self.solver.state()

@@ -128,3 +128,27 @@ def test_tie_refuses_inconsistent_input():
         VelocityTie(N, np.zeros((1, 3)), np.ones((2, 3)))
     with pytest.raises(InputError, match="do not match"):
         VelocityTie(N, np.ones((2, 3)), np.ones((2, 3)))
+
+
+def test_nodal_solve_equals_the_multiplier_solve():
+    """The Woodbury form (nodal system) gives the corrections of the multiplier system
+    A λ' = g*, A = diag(1/m̃) + N diag(1/M̃) Nᵀ, solved densely here, prescribed dofs too."""
+    rng = np.random.default_rng(3)
+    n_a, n_I = 40, 12
+    N = np.zeros((n_a, n_I))
+    for a in range(n_a):
+        cols = rng.choice(n_I, 4, replace=False)
+        w = rng.random(4)
+        N[a, cols] = w / w.sum()
+    inv_a = 1.0 / rng.uniform(0.1, 2.0, (n_a, 3))
+    inv_I = 1.0 / rng.uniform(1.0, 5.0, (n_I, 3))
+    inv_I[2, 1] = 0.0                                  # one prescribed component
+    va, vI = rng.standard_normal((n_a, 3)), rng.standard_normal((n_I, 3))
+    dva, dvI = VelocityTie(N, inv_a, inv_I).solve(va, vI)
+    for c in range(3):
+        A = np.diag(inv_a[:, c]) + N @ np.diag(inv_I[:, c]) @ N.T
+        lam = np.linalg.solve(A, va[:, c] - N @ vI[:, c])
+        assert np.allclose(dva[:, c], -lam * inv_a[:, c], rtol=0, atol=1e-12)
+        assert np.allclose(dvI[:, c], inv_I[:, c] * (N.T @ lam), rtol=0, atol=1e-12)
+    assert dvI[2, 1] == 0.0
+    assert np.max(np.abs(va + dva - N @ (vI + dvI))) < 1e-13

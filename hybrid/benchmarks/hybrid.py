@@ -1,0 +1,174 @@
+"""``hybrid bench hybrid``: what the hybrid saves — full MCA vs MCA zone + overlap + FEM.
+
+A steel cube of edge ``size`` automaton sizes with a fixed discrete zone (a cube of
+``zone`` sizes in the middle) and an overlap of ``rows`` rows; the rest is continuum with
+elements of ``h_far`` (graded from ``h_overlap`` at the overlap). The same impulse — a
+Gaussian velocity bump in x at the zone centre — is given to a full-MCA block of the same
+size; both run the same step for the same simulated time (waves reach the overlap and come
+back, the far boundary's echo does not), and the x velocity of a probe automaton in the
+zone is compared: ``probe_error`` = RMS of the difference over RMS of the full run's.
+Each variant runs in its own process, so its peak memory is its own.
+
+Rows (JSON ``rows``): block_volume_over_zone (the body over zone ∪ overlap),
+automata_full, automata_hybrid, fem_cells, wall_full_s, wall_hybrid_s (stepping only),
+speedup, probe_error, peak_rss_full_mb, peak_rss_hybrid_mb, coupling_share (ties' solve
+and corrections over the hybrid step), and the split of the hybrid step.
+"""
+from __future__ import annotations
+
+import json
+import resource
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+D = 1e-3
+
+
+def add_arguments(p) -> None:
+    p.add_argument("--sizes", default="24,32,48,64",
+                   help="block edges in automaton sizes (comma-separated)")
+    p.add_argument("--zone", type=int, default=8, help="zone edge in automaton sizes")
+    p.add_argument("--rows", type=int, default=4, help="overlap rows")
+    p.add_argument("--h-overlap", type=float, default=2.0, help="element size in the overlap (d)")
+    p.add_argument("--h-far", type=float, default=6.0, help="element size far away (d)")
+    p.add_argument("--steps", type=int, default=0, help="steps (0: the echo time of the smallest block)")
+    p.add_argument("--json", action="store_true")
+
+
+def _material():
+    from mca.materials import Material
+
+    return Material(K=210e9 / (3 * (1 - 0.6)), G=210e9 / 2.6, rho=7800.0, name="steel")
+
+
+def _layout(size, zone, rows, h_overlap, h_far):
+    from hybrid.coupling.partition import Layout
+
+    L = size * D
+    z0 = 0.5 * (size - zone) * D
+    return Layout(body=((0.0,) * 3, (L,) * 3), zone=((z0,) * 3, (z0 + zone * D,) * 3), d=D,
+                  overlap_rows=rows, h=h_far * D, h_overlap=h_overlap * D)
+
+
+def _bump(X, centre):
+    v = np.zeros_like(X)
+    v[:, 0] = 0.05 * np.exp(-np.sum((X - centre) ** 2, axis=1) / (2 * D) ** 2)
+    return v
+
+
+def _set_velocities(system, centre):
+    st = system.checkpoint()
+    st["velocities_half"] = _bump(system.reference_positions, centre)
+    system.restore(st)
+
+
+def one(kind, size, zone, rows, h_overlap, h_far, steps, dt) -> dict:
+    """One variant in this process: build, impulse, ``steps`` steps; the probe's x velocity."""
+    from mca.system import Body, System
+
+    lay = _layout(size, zone, rows, h_overlap, h_far)
+    centre = np.asarray(lay.zone, float).mean(axis=0)
+    t0 = time.perf_counter()
+    out = {"kind": kind}
+    if kind == "full":
+        lo, hi = np.zeros(3) + 0.5 * D, np.full(3, size * D) - 0.5 * D
+        s = System([Body("block", (lo, hi), _material(), "sc", D)], rotation="explicit")
+        s.set_dt(dt)
+        _set_velocities(s, centre)
+        step = s.advance
+        out["automata"] = s.n
+    else:
+        from hybrid.coupling.build import build_hybrid
+
+        model = build_hybrid(lay, _material(), "sc", rotation="explicit")
+        model.step.dt = dt
+        s = model.system
+        _set_velocities(s, centre)
+        fs = model.solver.state()
+        fs["v"] = _bump(model.solver.X, centre).ravel()
+        model.solver.set_state(fs)
+        step = model.step.step
+        out.update(automata=s.n, fem_cells=int(model.solver.n_cells),
+                   tied=int(len(model.weights.tied)))
+    probe = int(np.argmin(np.sum((s.reference_positions - centre - [2 * D, 0, 0]) ** 2, axis=1)))
+    out["build_s"] = time.perf_counter() - t0
+    args = (1,) if kind == "full" else ()
+    step(*args)                                            # compile or load from the cache
+    series = np.zeros(steps)
+    t1 = time.perf_counter()
+    for k in range(steps):
+        step(*args)
+        series[k] = s.half_step_velocities[probe, 0]
+    out["wall_s"] = time.perf_counter() - t1
+    if kind == "hybrid":
+        w = model.step.wall
+        total = sum(w.values())
+        out["split"] = {k: v / total for k, v in w.items()}
+    out["series"] = series.tolist()
+    out["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    return out
+
+
+def _child(kind, size, args, steps, dt) -> dict:
+    cmd = [sys.executable, "-m", "hybrid.benchmarks.hybrid", kind, str(size), str(args.zone),
+           str(args.rows), str(args.h_overlap), str(args.h_far), str(steps), repr(dt)]
+    res = subprocess.run(cmd, capture_output=True, text=True)
+    if res.returncode:
+        raise RuntimeError(f"bench hybrid: the {kind} run of size {size} failed:\n{res.stderr[-2000:]}")
+    return json.loads(res.stdout.strip().splitlines()[-1])
+
+
+def _stable_dt(args, size) -> float:
+    from hybrid.coupling.build import build_hybrid
+
+    lay = _layout(size, args.zone, args.rows, args.h_overlap, args.h_far)
+    return build_hybrid(lay, _material(), "sc", rotation="explicit").step.dt
+
+
+def run(args) -> int:
+    from mca.errors import InputError
+
+    sizes = [int(s) for s in str(args.sizes).split(",")]
+    if min(sizes) < args.zone + 2 * args.rows + 2 * args.h_far:
+        raise InputError(f"--sizes: {min(sizes)} leaves no continuum of elements of "
+                         f"{args.h_far} d around a zone of {args.zone} and {args.rows} rows")
+    dt = _stable_dt(args, min(sizes))
+    vP = np.sqrt((_material().K + 4 * _material().G / 3) / _material().rho)
+    steps = args.steps or int(0.9 * min(sizes) * D / vP / dt)   # half-size out, back to the probe
+    rows = []
+    for size in sizes:
+        full = _child("full", size, args, steps, dt)
+        hyb = _child("hybrid", size, args, steps, dt)
+        a, b = np.array(full["series"]), np.array(hyb["series"])
+        lay = _layout(size, args.zone, args.rows, args.h_overlap, args.h_far)
+        rows.append({"size": size, "block_volume_over_zone": lay.volume_ratio(),
+                     "automata_full": full["automata"], "automata_hybrid": hyb["automata"],
+                     "fem_cells": hyb["fem_cells"], "tied": hyb["tied"], "steps": steps,
+                     "wall_full_s": full["wall_s"], "wall_hybrid_s": hyb["wall_s"],
+                     "speedup": full["wall_s"] / hyb["wall_s"],
+                     "probe_error": float(np.sqrt(np.mean((a - b) ** 2) / np.mean(a ** 2))),
+                     "peak_rss_full_mb": full["peak_rss_mb"], "peak_rss_hybrid_mb": hyb["peak_rss_mb"],
+                     "coupling_share": hyb["split"]["coupling"], "hybrid_split": hyb["split"],
+                     "build_full_s": full["build_s"], "build_hybrid_s": hyb["build_s"]})
+        if not args.json:
+            r = rows[-1]
+            print(f"size {size:3d}: V/V_zone {r['block_volume_over_zone']:6.1f}  automata "
+                  f"{r['automata_full']:7d} vs {r['automata_hybrid']:6d} + {r['fem_cells']:6d} cells  "
+                  f"wall {r['wall_full_s']:7.2f} s vs {r['wall_hybrid_s']:6.2f} s "
+                  f"(x{r['speedup']:.1f})  probe error {r['probe_error']:.3%}  RSS "
+                  f"{r['peak_rss_full_mb']:.0f} vs {r['peak_rss_hybrid_mb']:.0f} MB  "
+                  f"coupling {r['coupling_share']:.1%}", flush=True)
+    out = {"zone": args.zone, "overlap_rows": args.rows, "h_overlap_d": args.h_overlap,
+           "h_far_d": args.h_far, "dt": dt, "steps": steps, "rows": rows}
+    if args.json:
+        print(json.dumps(out))
+    return 0
+
+
+if __name__ == "__main__":
+    kind, size, zone, rows_, h_o, h_f, steps, dt = sys.argv[1:9]
+    print(json.dumps(one(kind, int(size), int(zone), int(rows_), float(h_o), float(h_f),
+                         int(steps), float(dt))))
