@@ -1,9 +1,10 @@
 """``hybrid bench hybrid``: what the hybrid saves — full MCA vs MCA zone + overlap + FEM.
 
-A steel cube of edge ``size`` automaton sizes with a fixed discrete zone (a cube of
-``zone`` sizes in the middle) and an overlap of ``rows`` rows; the rest is continuum with
-elements of ``h_far`` (graded from ``h_overlap`` at the overlap). The same impulse — a
-Gaussian velocity bump in x at the zone centre — is given to a full-MCA block of the same
+A steel cube of edge ``size`` automaton sizes (simple cubic, explicit rotation) with a
+fixed discrete zone (a cube of ``zone`` sizes in the middle) and an overlap of ``rows``
+rows; the rest is continuum with elements of ``h_far`` (graded from ``h_overlap`` at the
+overlap). The same impulse — a Gaussian velocity bump in x of width ``width`` at the zone
+centre — is given to a full-MCA block of the same
 size; both run the same step for the same simulated time (waves reach the overlap and come
 back, the far boundary's echo does not), and the x velocity of a probe automaton in the
 zone is compared: ``probe_error`` = RMS of the difference over RMS of the full run's.
@@ -30,10 +31,11 @@ D = 1e-3
 def add_arguments(p) -> None:
     p.add_argument("--sizes", default="24,32,48,64",
                    help="block edges in automaton sizes (comma-separated)")
-    p.add_argument("--zone", type=int, default=8, help="zone edge in automaton sizes")
+    p.add_argument("--zone", type=int, default=12, help="zone edge in automaton sizes")
     p.add_argument("--rows", type=int, default=4, help="overlap rows")
-    p.add_argument("--h-overlap", type=float, default=2.0, help="element size in the overlap (d)")
-    p.add_argument("--h-far", type=float, default=6.0, help="element size far away (d)")
+    p.add_argument("--h-overlap", type=float, default=1.0, help="element size in the overlap (d)")
+    p.add_argument("--h-far", type=float, default=4.0, help="element size far away (d)")
+    p.add_argument("--width", type=float, default=3.0, help="impulse width (d)")
     p.add_argument("--steps", type=int, default=0, help="steps (0: the echo time of the smallest block)")
     p.add_argument("--json", action="store_true")
 
@@ -53,19 +55,21 @@ def _layout(size, zone, rows, h_overlap, h_far):
                   overlap_rows=rows, h=h_far * D, h_overlap=h_overlap * D)
 
 
-def _bump(X, centre):
+def _bump(X, centre, width):
+    """x velocity 0.05 m/s · exp(−r²/(2 w²)): its waves are resolved by the far mesh when
+    w is a few far-field elements (the graded mesh would otherwise echo them, Bažant)."""
     v = np.zeros_like(X)
-    v[:, 0] = 0.05 * np.exp(-np.sum((X - centre) ** 2, axis=1) / (2 * D) ** 2)
+    v[:, 0] = 0.05 * np.exp(-0.5 * np.sum((X - centre) ** 2, axis=1) / width ** 2)
     return v
 
 
-def _set_velocities(system, centre):
+def _set_velocities(system, centre, width):
     st = system.checkpoint()
-    st["velocities_half"] = _bump(system.reference_positions, centre)
+    st["velocities_half"] = _bump(system.reference_positions, centre, width)
     system.restore(st)
 
 
-def one(kind, size, zone, rows, h_overlap, h_far, steps, dt) -> dict:
+def one(kind, size, zone, rows, h_overlap, h_far, width, steps, dt) -> dict:
     """One variant in this process: build, impulse, ``steps`` steps; the probe's x velocity."""
     from mca.system import Body, System
 
@@ -77,7 +81,7 @@ def one(kind, size, zone, rows, h_overlap, h_far, steps, dt) -> dict:
         lo, hi = np.zeros(3) + 0.5 * D, np.full(3, size * D) - 0.5 * D
         s = System([Body("block", (lo, hi), _material(), "sc", D)], rotation="explicit")
         s.set_dt(dt)
-        _set_velocities(s, centre)
+        _set_velocities(s, centre, width * D)
         step = s.advance
         out["automata"] = s.n
     else:
@@ -86,9 +90,9 @@ def one(kind, size, zone, rows, h_overlap, h_far, steps, dt) -> dict:
         model = build_hybrid(lay, _material(), "sc", rotation="explicit")
         model.step.dt = dt
         s = model.system
-        _set_velocities(s, centre)
+        _set_velocities(s, centre, width * D)
         fs = model.solver.state()
-        fs["v"] = _bump(model.solver.X, centre).ravel()
+        fs["v"] = _bump(model.solver.X, centre, width * D).ravel()
         model.solver.set_state(fs)
         step = model.step.step
         out.update(automata=s.n, fem_cells=int(model.solver.n_cells),
@@ -114,7 +118,8 @@ def one(kind, size, zone, rows, h_overlap, h_far, steps, dt) -> dict:
 
 def _child(kind, size, args, steps, dt) -> dict:
     cmd = [sys.executable, "-m", "hybrid.benchmarks.hybrid", kind, str(size), str(args.zone),
-           str(args.rows), str(args.h_overlap), str(args.h_far), str(steps), repr(dt)]
+           str(args.rows), str(args.h_overlap), str(args.h_far), str(args.width), str(steps),
+           repr(dt)]
     res = subprocess.run(cmd, capture_output=True, text=True)
     if res.returncode:
         raise RuntimeError(f"bench hybrid: the {kind} run of size {size} failed:\n{res.stderr[-2000:]}")
@@ -162,13 +167,14 @@ def run(args) -> int:
                   f"{r['peak_rss_full_mb']:.0f} vs {r['peak_rss_hybrid_mb']:.0f} MB  "
                   f"coupling {r['coupling_share']:.1%}", flush=True)
     out = {"zone": args.zone, "overlap_rows": args.rows, "h_overlap_d": args.h_overlap,
-           "h_far_d": args.h_far, "dt": dt, "steps": steps, "rows": rows}
+           "h_far_d": args.h_far, "impulse_width_d": args.width, "dt": dt, "steps": steps,
+           "rows": rows}
     if args.json:
         print(json.dumps(out))
     return 0
 
 
 if __name__ == "__main__":
-    kind, size, zone, rows_, h_o, h_f, steps, dt = sys.argv[1:9]
+    kind, size, zone, rows_, h_o, h_f, width, steps, dt = sys.argv[1:10]
     print(json.dumps(one(kind, int(size), int(zone), int(rows_), float(h_o), float(h_f),
-                         int(steps), float(dt))))
+                         float(width), int(steps), float(dt))))
