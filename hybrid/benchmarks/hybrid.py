@@ -6,7 +6,8 @@ rows; the rest is continuum with elements of ``h_far`` (graded from ``h_overlap`
 overlap). The same impulse — a Gaussian velocity bump in x of width ``width`` at the zone
 centre — is given to a full-MCA block of the same
 size; both run the same step for the same simulated time (waves reach the overlap and come
-back, the far boundary's echo does not), and the x velocity of a probe automaton in the
+back, the far boundary's echo does not; the step is the hybrid's, 0.9 of its stable one),
+and the x velocity of a probe automaton in the
 zone is compared: ``probe_error`` = RMS of the difference over RMS of the full run's.
 Each variant runs in its own process, so its peak memory is its own.
 
@@ -36,7 +37,8 @@ def add_arguments(p) -> None:
     p.add_argument("--h-overlap", type=float, default=1.0, help="element size in the overlap (d)")
     p.add_argument("--h-far", type=float, default=4.0, help="element size far away (d)")
     p.add_argument("--width", type=float, default=3.0, help="impulse width (d)")
-    p.add_argument("--steps", type=int, default=0, help="steps (0: the echo time of the smallest block)")
+    p.add_argument("--duration", type=float, default=0.0,
+                   help="simulated time (s; 0: the far-boundary echo time of the smallest block)")
     p.add_argument("--json", action="store_true")
 
 
@@ -69,8 +71,9 @@ def _set_velocities(system, centre, width):
     system.restore(st)
 
 
-def one(kind, size, zone, rows, h_overlap, h_far, width, steps, dt) -> dict:
-    """One variant in this process: build, impulse, ``steps`` steps; the probe's x velocity."""
+def one(kind, size, zone, rows, h_overlap, h_far, width, duration, dt) -> dict:
+    """One variant in this process: build, impulse, ``duration`` seconds of steps of ``dt``
+    (0: the hybrid's own, 0.9 of its stable step); the probe's x velocity."""
     from mca.system import Body, System
 
     lay = _layout(size, zone, rows, h_overlap, h_far)
@@ -81,6 +84,7 @@ def one(kind, size, zone, rows, h_overlap, h_far, width, steps, dt) -> dict:
         lo, hi = np.zeros(3) + 0.5 * D, np.full(3, size * D) - 0.5 * D
         s = System([Body("block", (lo, hi), _material(), "sc", D)], rotation="explicit")
         s.set_dt(dt)
+        out["dt"] = dt
         _set_velocities(s, centre, width * D)
         step = s.advance
         out["automata"] = s.n
@@ -88,7 +92,9 @@ def one(kind, size, zone, rows, h_overlap, h_far, width, steps, dt) -> dict:
         from hybrid.coupling.build import build_hybrid
 
         model = build_hybrid(lay, _material(), "sc", rotation="explicit")
-        model.step.dt = dt
+        if dt:
+            model.step.dt = dt
+        out["dt"] = dt = model.step.dt
         s = model.system
         _set_velocities(s, centre, width * D)
         fs = model.solver.state()
@@ -101,6 +107,7 @@ def one(kind, size, zone, rows, h_overlap, h_far, width, steps, dt) -> dict:
     out["build_s"] = time.perf_counter() - t0
     args = (1,) if kind == "full" else ()
     step(*args)                                            # compile or load from the cache
+    steps = int(np.ceil(duration / dt))
     series = np.zeros(steps)
     t1 = time.perf_counter()
     for k in range(steps):
@@ -116,21 +123,14 @@ def one(kind, size, zone, rows, h_overlap, h_far, width, steps, dt) -> dict:
     return out
 
 
-def _child(kind, size, args, steps, dt) -> dict:
+def _child(kind, size, args, duration, dt) -> dict:
     cmd = [sys.executable, "-m", "hybrid.benchmarks.hybrid", kind, str(size), str(args.zone),
-           str(args.rows), str(args.h_overlap), str(args.h_far), str(args.width), str(steps),
-           repr(dt)]
+           str(args.rows), str(args.h_overlap), str(args.h_far), str(args.width),
+           repr(duration), repr(dt)]
     res = subprocess.run(cmd, capture_output=True, text=True)
     if res.returncode:
         raise RuntimeError(f"bench hybrid: the {kind} run of size {size} failed:\n{res.stderr[-2000:]}")
     return json.loads(res.stdout.strip().splitlines()[-1])
-
-
-def _stable_dt(args, size) -> float:
-    from hybrid.coupling.build import build_hybrid
-
-    lay = _layout(size, args.zone, args.rows, args.h_overlap, args.h_far)
-    return build_hybrid(lay, _material(), "sc", rotation="explicit").step.dt
 
 
 def run(args) -> int:
@@ -140,18 +140,19 @@ def run(args) -> int:
     if min(sizes) < args.zone + 2 * args.rows + 2 * args.h_far:
         raise InputError(f"--sizes: {min(sizes)} leaves no continuum of elements of "
                          f"{args.h_far} d around a zone of {args.zone} and {args.rows} rows")
-    dt = _stable_dt(args, min(sizes))
     vP = np.sqrt((_material().K + 4 * _material().G / 3) / _material().rho)
-    steps = args.steps or int(0.9 * min(sizes) * D / vP / dt)   # half-size out, back to the probe
+    # the smallest block's half size out and back to the probe: no far-boundary echo
+    duration = args.duration or 0.9 * min(sizes) * D / vP
     rows = []
     for size in sizes:
-        full = _child("full", size, args, steps, dt)
-        hyb = _child("hybrid", size, args, steps, dt)
+        hyb = _child("hybrid", size, args, duration, 0.0)     # its own step, then the same
+        full = _child("full", size, args, duration, hyb["dt"])
         a, b = np.array(full["series"]), np.array(hyb["series"])
         lay = _layout(size, args.zone, args.rows, args.h_overlap, args.h_far)
         rows.append({"size": size, "block_volume_over_zone": lay.volume_ratio(),
                      "automata_full": full["automata"], "automata_hybrid": hyb["automata"],
-                     "fem_cells": hyb["fem_cells"], "tied": hyb["tied"], "steps": steps,
+                     "fem_cells": hyb["fem_cells"], "tied": hyb["tied"], "steps": len(a),
+                     "dt": hyb["dt"],
                      "wall_full_s": full["wall_s"], "wall_hybrid_s": hyb["wall_s"],
                      "speedup": full["wall_s"] / hyb["wall_s"],
                      "probe_error": float(np.sqrt(np.mean((a - b) ** 2) / np.mean(a ** 2))),
@@ -167,7 +168,7 @@ def run(args) -> int:
                   f"{r['peak_rss_full_mb']:.0f} vs {r['peak_rss_hybrid_mb']:.0f} MB  "
                   f"coupling {r['coupling_share']:.1%}", flush=True)
     out = {"zone": args.zone, "overlap_rows": args.rows, "h_overlap_d": args.h_overlap,
-           "h_far_d": args.h_far, "impulse_width_d": args.width, "dt": dt, "steps": steps,
+           "h_far_d": args.h_far, "impulse_width_d": args.width, "duration_s": duration,
            "rows": rows}
     if args.json:
         print(json.dumps(out))
@@ -175,6 +176,6 @@ def run(args) -> int:
 
 
 if __name__ == "__main__":
-    kind, size, zone, rows_, h_o, h_f, width, steps, dt = sys.argv[1:10]
+    kind, size, zone, rows_, h_o, h_f, width, duration, dt = sys.argv[1:10]
     print(json.dumps(one(kind, int(size), int(zone), int(rows_), float(h_o), float(h_f),
-                         float(width), int(steps), float(dt))))
+                         float(width), float(duration), float(dt))))

@@ -5,7 +5,8 @@ over a fixed overlap subset (the tied automata; the nodes of their host cells).
 
 The automata's step is compiled with kick and drift fused, so ``kick`` advances one whole
 step and the correction moves the corrected automata by dt·Δv as well
-(``System.correct_half_step_velocities``): the same state as correcting before the drift.
+(``System.correct_half_step_velocities``, through ``mca.participant.SubsetParticipant``):
+the same state as correcting before the drift.
 
 Energies are reported at the level t_n of the last completed step's start, as the
 continuum solver does, on steps where a sample was requested (``request_energies``): the
@@ -21,21 +22,20 @@ from __future__ import annotations
 import numpy as np
 
 from mca.errors import InputError
+from mca.participant import SubsetParticipant
 
 
-class DiscreteSide:
-    """Automata participant. ``tied``: (n_t,) automaton indices tied to the continuum."""
+class DiscreteSide(SubsetParticipant):
+    """Automata participant (``mca.participant.SubsetParticipant`` over the tied automata)
+    whose energies are sampled at t_n in the product form (module docstring)."""
 
     def __init__(self, system, tied):
-        self.system = system
-        self.tied = np.ascontiguousarray(tied, dtype=np.int64)
+        super().__init__(system, tied)
+        self.tied = self.indices
         self._want_energy = False
         self._pre = None          # energies at x_n of the sampled step (before its kick)
         self._v_prev = np.zeros((system.n, 3))   # v^{n−1/2}, ω^{n−1/2} of the sampled step
         self._w_prev = np.zeros((system.n, 3))
-
-    def stable_dt(self) -> float:
-        return self.system.stable_dt()
 
     def request_energies(self) -> None:
         """Sample the energies at the level of the next step's start."""
@@ -43,8 +43,6 @@ class DiscreteSide:
 
     def kick(self, dt: float) -> None:
         s = self.system
-        if s._dt is None or s.dt != dt:
-            s.set_dt(dt)
         if self._want_energy:
             self._pre = s.energies()
             self._v_prev[:] = s.half_step_velocities
@@ -52,24 +50,13 @@ class DiscreteSide:
             self._want_energy = False
         else:
             self._pre = None
-        s.advance(1)
-
-    def overlap_velocity(self, out: np.ndarray) -> np.ndarray:
-        return self.system.get_half_step_velocities(self.tied, out)
-
-    def correct_overlap_velocity(self, dv: np.ndarray) -> None:
-        self.system.correct_half_step_velocities(self.tied, dv)
-
-    def drift(self, dt: float) -> None:
-        """Nothing left to do: the compiled step drifted, the correction moved the tied."""
+        super().kick(dt)
 
     def overlap_inverse_mass(self) -> np.ndarray:
-        inv = 1.0 / self.system.mass[self.tied]
-        out = np.repeat(inv[:, None], 3, axis=1)
-        mask = self.system.bc_mask
-        if mask.shape[0] == self.system.n and np.any(mask[self.tied, :3]):
+        inv = super().overlap_inverse_mass()
+        if np.any(inv == 0.0):
             raise InputError("coupling: tied automata must not have prescribed velocities")
-        return out
+        return inv
 
     def energies(self) -> dict:
         """Weighted energies (J) at t_n of the last step; needs ``request_energies`` before it."""
@@ -85,12 +72,6 @@ class DiscreteSide:
         e["kinetic"] = e["kinetic_translational"] + e["kinetic_rotational"]
         e["total"] = e["kinetic"] + e["elastic"]
         return e
-
-    def checkpoint(self):
-        return self.system.checkpoint()
-
-    def restore(self, state) -> None:
-        self.system.restore(state)
 
 
 class ContinuumSide:
