@@ -64,9 +64,10 @@ def _force_at(k, system, pos, vel, omg, xi, force, torque, hist, hist_out, bc_ma
     then the contact pass runs between pass 1 and pass 2 like in the step.
     """
     rot_inv = np.zeros((system.n, 6))
+    dth = dt if dt_hist is None else dt_hist
     k.mean_strain_pass(pos, vel, xi, omg, rot_inv, system.nbr, system.nbr_pair, system.n_nbr,
                        system.kind, system.ktab, system.shift, dt)
-    dth = dt if dt_hist is None else dt_hist
+    weights = system.weight_arrays()
     extra = {}
     if contact is not None:
         args, c_in, c_out = contact
@@ -75,12 +76,13 @@ def _force_at(k, system, pos, vel, omg, xi, force, torque, hist, hist_out, bc_ma
     k.force_eval(pos, vel, omg, pos, vel, omg, force, torque, xi, system.nbr, system.nbr_pair,
                  system.n_nbr, system.kind, system.ktab, hist, hist_out, system.shift,
                  bc_mask, bc_vel, f_ext, damping, sd, dt, dth, buf,
-                 system.pair_i, system.pair_j, **extra)
+                 system.pair_i, system.pair_j, weights=weights, **extra)
     if k.averaged:
         # dt = 0 and scratch outputs: only the force redistribution takes effect
         k.averaged_rotation_pass(pos, vel, np.empty_like(pos), np.empty_like(vel), force, torque,
                                  rot_inv, system.nbr, system.nbr_pair, system.n_nbr, system.kind,
-                                 system.ktab, system.shift, bc_mask, bc_vel, 0.0, np.zeros(system.n), 0.0)
+                                 system.ktab, system.shift, bc_mask, bc_vel, weights[0], 0.0,
+                                 np.zeros(system.n), 0.0, 0.0)
 
 
 def evaluate(system) -> Snapshot:
@@ -89,7 +91,8 @@ def evaluate(system) -> Snapshot:
     pos, vel, omg, hist = system._x[0], system._v[0], system._w[0].copy(), system._h[0]
     force, torque, hist_out, buf, sd = _eval_args(system, pos, vel, omg, hist, k.pair_width)
     xi = np.zeros(system.n)
-    dt = system._dt if system._dt is not None else 0.0
+    # the stored v^{n−1/2} is half the *previous* step behind t_n (the step may have changed)
+    dt = system.previous_dt
     contact = c_out = c_sigma = c_force = None
     if k.contact:
         cl = system.contacts
@@ -104,14 +107,14 @@ def evaluate(system) -> Snapshot:
     _force_at(k, system, pos, vel, omg, xi, force, torque, hist, hist_out, system.bc_mask,
               system.bc_vel, system.f_ext, system.damping, sd, dt, buf,
               dt_hist=0.0 if system._history_current else dt, contact=contact)
-    inv_m = system.ktab[system.kind, KC.INV_MASS]
+    inv_m = 1.0 / system.mass
     v = vel + 0.5 * dt * force * inv_m[:, None]
     if system.bc_mask.shape[0] == system.n:
         m3 = system.bc_mask[:, :3]
         v = v * (1.0 - m3) + m3 * system.bc_vel[:, :3]
     w = None
     if k.explicit:
-        w = omg + 0.5 * dt * torque * system.ktab[system.kind, KC.INV_INERTIA][:, None]
+        w = omg + 0.5 * dt * torque / system.inertia[:, None]
         if system.bc_mask.shape[0] == system.n:
             m3 = system.bc_mask[:, 3:]
             w = w * (1.0 - m3) + m3 * system.bc_vel[:, 3:]
@@ -142,6 +145,12 @@ def energies(system, snap: Snapshot) -> dict:
     directions with the zero-traction strain in the empty ones. Tangential: per pair
     |τ|² S r / (2 (G_a + G_b)) (spring k_t = (G_a+G_b) S / r on the slip). Bending:
     |M|²/(2 k_r) with k_r = (G_a+G_b) S²/(12 (a_a + a_b)).
+
+    With overlap weights (System.set_weights) every term is the weighted one: kinetic with
+    m̃ = w m, J̃ = w J; the central energy split as U_i = Σ_j P_ij + Φ_i with the bond part
+    P_ij = Ω0 D G ξ_ij²/N weighted by its pair's w_ab and the mean-strain part
+    Φ_i = Ω0 D [G n_f ξ_free²/N − G ξ̄² + K D ξ̄²/2] by the automaton's many-body weight;
+    tangential and bending springs by w_ab; dissipation as integrated.
     """
     with np.errstate(under="ignore"):    # squares of decayed springs (~1e-170) underflow
         return _energies(system, snap)
@@ -157,6 +166,7 @@ def _energies(system, snap: Snapshot) -> dict:
     xa = (q0 - a_a) / a_a
     xb = (r - q0 - a_b) / a_b
     n = system.n
+    w_aut, w_pair = system.weight_arrays() if system.weighted else (None, 1.0)
     sumsq = np.bincount(system.pair_i, xa * xa, n) + np.bincount(system.pair_j, xb * xb, n)
     ki = system.kind
     N = kt[ki, KC.NDIR]
@@ -166,13 +176,18 @@ def _energies(system, snap: Snapshot) -> dict:
     mean_sq = (sumsq + n_free * xi_free**2) / N
     D = kt[ki, KC.DIM]
     u_central = kt[ki, KC.OMEGA0] * D * (kt[ki, KC.G] * (mean_sq - xi**2) + 0.5 * kt[ki, KC.K] * D * xi**2)
+    if w_aut is not None:
+        bond = kt[ki, KC.OMEGA0] * D * kt[ki, KC.G] / N     # P_ij = bond ξ_ij²
+        pair_part = bond[system.pair_i] * xa * xa + bond[system.pair_j] * xb * xb
+        mean_part = u_central - bond * sumsq                 # Φ_i
+        u_central = np.bincount(system.pair_i, w_pair * pair_part, n) + w_aut[:, 1] * mean_part
     S = np.minimum(kt[ka, KC.AREA], kt[kb, KC.AREA])
     Gs = kt[ka, KC.G] + kt[kb, KC.G]
     tau2 = (snap.history[:, :3] ** 2).sum(axis=1)
-    u_tan = tau2 * S * r / (2.0 * Gs)
+    u_tan = w_pair * tau2 * S * r / (2.0 * Gs)
     k_r = Gs * S * S / (12.0 * (a_a + a_b))
-    u_bend = (snap.history[:, 3:] ** 2).sum(axis=1) / (2.0 * k_r)
-    m = kt[ki, KC.MASS]
+    u_bend = w_pair * (snap.history[:, 3:] ** 2).sum(axis=1) / (2.0 * k_r)
+    m = system.mass
     e = {
         "kinetic_translational": 0.5 * float((m[:, None] * snap.velocity**2).sum()),
         "kinetic_rotational": 0.0,
@@ -182,7 +197,7 @@ def _energies(system, snap: Snapshot) -> dict:
         "dissipated": float(system.diss.sum()),
     }
     if snap.omega is not None and system.kernels().explicit:
-        e["kinetic_rotational"] = 0.5 * float((kt[ki, KC.INERTIA][:, None] * snap.omega**2).sum())
+        e["kinetic_rotational"] = 0.5 * float((system.inertia[:, None] * snap.omega**2).sum())
     e["kinetic"] = e["kinetic_translational"] + e["kinetic_rotational"]
     e["elastic_contact"] = contact_energy(system, snap)
     e["elastic"] = (e["elastic_central"] + e["elastic_tangential"] + e["elastic_bending"]

@@ -29,13 +29,16 @@ class KernelConfig:
     external_pressure: float = 0.0
     parallel: bool = True
     contact: bool = False
+    weights: bool = False
+
+    _OPTIONAL = ("contact", "weights")
 
     def key(self) -> tuple:
-        """The cache key; ``contact`` enters only when on, so a configuration without
-        contacts keeps the key (and the compiled step) it had before contacts existed."""
-        fields = [f for f in self.__dataclass_fields__ if f != "contact"]
+        """The cache key; ``contact`` and ``weights`` enter only when on, so a configuration
+        without them keeps the key (and the compiled step) it had before they existed."""
+        fields = [f for f in self.__dataclass_fields__ if f not in self._OPTIONAL]
         key = tuple(getattr(self, f) for f in fields)
-        return key + ("contact",) if self.contact else key
+        return key + tuple(f for f in self._OPTIONAL if getattr(self, f))
 
 
 @dataclass(frozen=True)
@@ -67,7 +70,7 @@ class Physics:
 def derive_physics(materials, *, rotation="explicit", shear=True, bending=None, damping=0.0,
                    damping_compiled=None,
                    constraints=False, external_force=False, periodic=False, parallel=True,
-                   central_only=False, contact=None, contact_bodies=1) -> Physics:
+                   central_only=False, contact=None, contact_bodies=1, weights=False) -> Physics:
     """Decide the active effects from the system's contents and the user's choices.
 
     Args:
@@ -83,6 +86,8 @@ def derive_physics(materials, *, rotation="explicit", shear=True, bending=None, 
         contact: unlinked contacts between bodies: None = decide (on when at least two
             bodies are not one linked group), True/False = forced by the user.
         contact_bodies: how many separately linked bodies (groups) the system has.
+        weights: per-automaton mass and per-pair force weights are set (an overlap
+            coupling's energy weighting, System.set_weights).
 
     Fracture (bond breaking) is on when a material has a ``strength``; it is bookkeeping
     outside the compiled step (mca.fracture, driven by System.advance), so it adds no
@@ -122,6 +127,8 @@ def derive_physics(materials, *, rotation="explicit", shear=True, bending=None, 
     reasons["constraints"] = (constraints, "automata with prescribed velocity" if constraints else "no driven/fixed automata")
     reasons["external_force"] = (external_force, "applied forces" if external_force else "no applied forces")
     reasons["periodic"] = (periodic, "periodic axes" if periodic else "no periodic axis")
+    reasons["weights"] = (bool(weights), "overlap coupling: mass and pair forces weighted" if weights
+                          else "no overlap weights")
     strong = [m for m in materials if m.strength is not None]
     if contact is None:
         contact_on = contact_bodies >= 2 or bool(strong)
@@ -143,5 +150,5 @@ def derive_physics(materials, *, rotation="explicit", shear=True, bending=None, 
     cfg = KernelConfig(rotation=rotation, shear=shear, bending=bending, viscous_normal=eta_n,
                        viscous_tangential=eta_t, damping=damping_on, constraints=constraints,
                        external_force=external_force, periodic=periodic, parallel=parallel,
-                       contact=contact_on)
+                       contact=contact_on, weights=bool(weights))
     return Physics(cfg, reasons)

@@ -42,15 +42,22 @@ def mean_strain(system, pos, vel, dt=0.0):
     return xi, omega, inv
 
 
-def forces(system, pos, vel, omega, hist, dt):
+def forces(system, pos, vel, omega, hist, dt, dt_hist=None):
     """Forces (n, 3), torques (n, 3) and new history (npairs, 6) of one step.
 
     Args:
         pos, vel, omega: (n, 3) x^n, v^{n−1/2}, ω^{n−1/2} (ω ignored with rotation 'none';
             for 'averaged' it is recomputed here).
         hist: (npairs, 6) history at t_{n−1}.
-        dt: time step (s).
+        dt: time step (s) of v^{n−1/2}'s interval [t_{n−1}, t_n].
+        dt_hist: the interval the history is advanced over (default dt; 0 for a history
+            already at t_n).
+
+    With overlap weights (System.set_weights) the pair's forces and torques are scaled by
+    w_ab and the mean-strain terms of the central stress by the ends' own weights
+    (mca-model §3 split: σ = −2G_a ξ⁰ + β_q B_a ξ̄_a + (1 − β_q) B_b ξ̄_b, β_q = c_b/(c_a + c_b)).
     """
+    dt_hist = dt if dt_hist is None else dt_hist
     cfg = system.physics().kernel
     kt, kind = system.ktab, system.kind
     i, j = system.pair_i, system.pair_j
@@ -75,12 +82,18 @@ def forces(system, pos, vel, omega, hist, dt):
     if cfg.viscous_normal:
         eta = 0.5 * (kt[ka, KC.ETA_N] + kt[kb, KC.ETA_N])
         sig = sig - eta * np.einsum("pk,pk->p", dv, n) / r
+    wp = np.ones(len(i))
+    if system.weighted:
+        w_aut, wp = system.weight_arrays()
+        beta = cb / (ca + cb)
+        sig = (wp * sig + (w_aut[i, 1] - wp) * beta * Ba * xi[i]
+               + (w_aut[j, 1] - wp) * (1.0 - beta) * Bb * xi[j])
     F = (sig * S)[:, None] * n
     new_hist = hist.copy()
     ta = np.zeros_like(F)
     tb = np.zeros_like(F)
     if cfg.shear:
-        h = d - 0.5 * dt * dv
+        h = d - 0.5 * dt_hist * dv
         rh = np.linalg.norm(h, axis=1)
         m = h / rh[:, None]
         w = np.cross(m, dv) / rh[:, None]
@@ -88,26 +101,26 @@ def forces(system, pos, vel, omega, hist, dt):
         Ga, Gb = kt[ka, KC.G][:, None], kt[kb, KC.G][:, None]
         # lever-weighted shear angles (equal automata: −(G_a γ̇_a + G_b γ̇_b) exactly)
         rate = np.cross((Ga + Gb) * (w - (qa / r)[:, None] * oa - (qb / r)[:, None] * ob), m)
-        twist = 0.5 * np.einsum("pk,pk->p", oa + ob, m) * dt
-        tau = _rotate_tangential(hist[:, :3], n, twist) - dt * rate
+        spin_n = 0.5 * np.einsum("pk,pk->p", oa + ob, m)
+        tau = _rotate_tangential(hist[:, :3], n, spin_n * dt_hist) - dt_hist * rate
         new_hist[:, :3] = tau
         if cfg.viscous_tangential:
             eta = 0.5 * (kt[ka, KC.ETA_T] + kt[kb, KC.ETA_T])
             vn = np.einsum("pk,pk->p", dv, n)
             W = dv - vn[:, None] * n - np.cross(qa[:, None] * oa + qb[:, None] * ob, n)
             tau = tau - (eta / r)[:, None] * W
-        Ft = tau * S[:, None]
+        Ft = tau * (wp * S)[:, None]
         F = F + Ft
         c = np.cross(n, Ft)
         ta = -qa[:, None] * c
         tb = -qb[:, None] * c
         if cfg.bending:
             kr = (kt[ka, KC.G] + kt[kb, KC.G]) * S * S / (12.0 * (aa + ab))
-            spin = w + (twist / dt)[:, None] * m
-            M = _rotate_vector(hist[:, 3:], spin, dt) + (dt * kr)[:, None] * (ob - oa)
+            spin = w + spin_n[:, None] * m
+            M = _rotate_vector(hist[:, 3:], spin, dt_hist) + (dt_hist * kr)[:, None] * (ob - oa)
             new_hist[:, 3:] = M
-            ta = ta + M
-            tb = tb - M
+            ta = ta + wp[:, None] * M
+            tb = tb - wp[:, None] * M
     f = np.zeros_like(pos)
     t = np.zeros_like(pos)
     np.add.at(f, i, -F)

@@ -7,7 +7,14 @@ subset of automata, accepts applied forces and prescribed velocities, and checkp
 
 State at step n: positions x^n, half-step velocities v^{n−1/2} (and ω^{n−1/2}), pair
 history (tangential stress τ, bending/torsion moment M). ``velocities()`` returns the
-synchronised v^n = v^{n−1/2} + (dt/2) F^n/m.
+synchronised v^n = v^{n−1/2} + (dt_prev/2) F^n/m̃.
+
+Hooks for an outer loop (an overlap coupling): per-automaton mass and per-pair force weights
+(:meth:`System.set_weights`), a step split at the half-step velocity (``advance(1)`` then
+:meth:`System.correct_half_step_velocities` on a subset, equivalent to a correction before
+the drift; mca.participant wraps it), applied-force and prescription buffers declared before
+the run (:meth:`System.declare_loads`, :attr:`System.external_force`), subset getters into
+the caller's buffers, and a step size that may change between ``advance`` calls.
 """
 from __future__ import annotations
 
@@ -19,7 +26,8 @@ import numpy as np
 from . import diagnostics
 from .errors import InputError, NumericalError
 from .kernels import kinds as KC
-from .kernels.step import make_kernels
+from .kernels import subset
+from .kernels.step import NO_WEIGHTS, make_kernels
 from .contacts import ContactList
 from .fracture import BondBreaking, strength_table
 from .lattice import fill, find_bonds, neighbour_table
@@ -146,6 +154,12 @@ class System:
         self._history_current = True  # the pair history is at t_n, not t_{n-1}
         self._dt = None
         self._dt_limit = None
+        self._dt_last = None          # the step of the last advance (s): the next kick's span
+        self._weights = None          # overlap weights: (w_aut (n, 2), w_pair (npairs,), w (n,))
+        self._loads_frozen = False    # set by the first advance: the load buffers are fixed
+        self._sync = None             # cached synchronised velocities (state stamp, v, ω)
+        self._state_stamp = 0         # bumped by every change of the state through the API
+        self._state_stamp_weights = 0  # bumped by set_weights (cached effective masses)
         # wall times (s): construction, stepping, contact detection (list builds and the
         # skin/travel checks between chunks; part of compile+run)
         self.wall = {"build": time.perf_counter() - t0, "compile+run": 0.0,
@@ -225,13 +239,80 @@ class System:
 
     @property
     def mass(self) -> np.ndarray:
-        """(n,) masses (kg)."""
-        return self.ktab[self.kind, KC.MASS]
+        """(n,) masses the step integrates (kg): m̃ = w m with overlap weights, else m."""
+        m = self.ktab[self.kind, KC.MASS]
+        return m if self._weights is None else m * self._weights[2]
 
     @property
     def inertia(self) -> np.ndarray:
-        """(n,) moments of inertia (kg·m²)."""
-        return self.ktab[self.kind, KC.INERTIA]
+        """(n,) moments of inertia the step integrates (kg·m²): J̃ = w J with weights."""
+        j = self.ktab[self.kind, KC.INERTIA]
+        return j if self._weights is None else j * self._weights[2]
+
+    # ------------------------------------------------------------------ overlap weights
+    @property
+    def weighted(self) -> bool:
+        """True once :meth:`set_weights` was called (the step is the weighted one)."""
+        return self._weights is not None
+
+    def weight_arrays(self) -> tuple:
+        """(w_aut (n, 2) [1/w_a, many-body weight], w_pair (npairs,)) for the kernels, or
+        placeholders without weights."""
+        return NO_WEIGHTS if self._weights is None else self._weights[:2]
+
+    def set_weights(self, mass_weight, pair_weight, many_body_weight=None) -> None:
+        """Energy weights of an overlap coupling (bridging domain): the system then
+        integrates H = Σ_a w_a (½ m_a |v_a|² + ½ J_a |ω_a|²) + Σ_ab w_ab P_ab + Σ_a w̄_a Φ_a
+        (+ w_ab on the tangential and bending springs), with P_ab the bond part and Φ_a the
+        mean-strain (pressure) part of the central energy (mca.diagnostics.energies).
+
+        Args:
+            mass_weight: (n,) w_a > 0: m̃ = w_a m, J̃ = w_a J (a coupling floors it).
+            pair_weight: (npairs,) w_ab ≥ 0 in the order of ``pair_i``/``pair_j``: scales
+                the pair's force, torques and dissipation (e.g. α at the pair midpoint).
+            many_body_weight: (n,) w̄_a ≥ 0 of each automaton's mean-strain energy; default
+                the mean of w_ab over a's linked pairs (= α(X_a) for a linear α in the bulk,
+                which with midpoint pair weights makes a uniform strain give each
+                automaton the force Ω0 σ·∇α of the weighted continuum).
+
+        The weights are read every step (values may be replaced with the same call; a
+        weighted energy is conserved only while they are constant). Compiles the weighted
+        step (effect 'weights') once; the step without weights is unchanged.
+        """
+        w = self._weight_vector("mass_weight", mass_weight, self.n, positive=True)
+        wp = self._weight_vector("pair_weight", pair_weight, self.n_pairs, positive=False)
+        if self._fracture is not None:
+            raise InputError("set_weights: overlap weights with bond breaking are not supported "
+                             "(broken bonds would change the pair weights' order)")
+        if many_body_weight is None:
+            links = np.bincount(self.pair_i, minlength=self.n) + np.bincount(self.pair_j, minlength=self.n)
+            total = np.bincount(self.pair_i, wp, self.n) + np.bincount(self.pair_j, wp, self.n)
+            wm = np.divide(total, links, out=w.copy(), where=links > 0)
+        else:
+            wm = self._weight_vector("many_body_weight", many_body_weight, self.n, positive=False)
+        if self._weights is None:
+            self._check_configuration_open("set_weights")
+            self._weights = (np.zeros((self.n, 2)), np.zeros(self.n_pairs), np.zeros(self.n))
+        w_aut, w_pair, w_mass = self._weights
+        w_aut[:, 0] = 1.0 / w
+        w_aut[:, 1] = wm
+        w_pair[:] = wp
+        w_mass[:] = w
+        self._dt_limit = None
+        self._state_stamp += 1
+        self._state_stamp_weights += 1
+
+    @staticmethod
+    def _weight_vector(key, values, size, positive):
+        a = np.asarray(values, float)
+        if a.shape != (size,):
+            raise InputError(f"{key}: expected shape ({size},), got {a.shape}")
+        bad = ~np.isfinite(a) | ((a <= 0) if positive else (a < 0))
+        if bad.any():
+            k = int(np.flatnonzero(bad)[0])
+            raise InputError(f"{key}: weights must be finite and {'> 0' if positive else '>= 0'}; "
+                             f"entry {k} is {a[k]}")
+        return a
 
     @property
     def volume(self) -> np.ndarray:
@@ -244,13 +325,46 @@ class System:
         return derive_physics(mats, damping=self.damping, damping_compiled=self._damping_compiled, constraints=self.bc_mask.shape[0] == self.n,
                               external_force=self.f_ext.shape[0] == self.n,
                               periodic=self.periodic is not None,
-                              contact_bodies=self.n_link_groups, **self._options)
+                              contact_bodies=self.n_link_groups, weights=self._weights is not None,
+                              **self._options)
 
     def kernels(self):
         """Compiled kernels for the current Physics (built once per configuration)."""
         return make_kernels(self.physics().kernel)
 
     # ------------------------------------------------------------------ loads and constraints
+    def declare_loads(self, external_force: bool = False, constraints: bool = False) -> None:
+        """Compile the applied-force and/or prescribed-velocity buffers into the step before
+        the run, for loads that start later (zero until set): the compiled configuration is
+        fixed by the first :meth:`advance` and a load that would switch an effect on after
+        it is refused."""
+        if external_force and self.f_ext.shape[0] != self.n:
+            self._check_configuration_open("declare_loads(external_force=True)")
+            self.f_ext = np.zeros((self.n, 3))
+        if constraints and self.bc_mask.shape[0] != self.n:
+            self._check_configuration_open("declare_loads(constraints=True)")
+            self.bc_mask = np.zeros((self.n, 6))
+            self.bc_vel = np.zeros((self.n, 6))
+
+    @property
+    def external_force(self) -> np.ndarray:
+        """(n, 3) applied force on each automaton (N), a live buffer the step reads every
+        step: a caller may update it in place between steps (declared on first access)."""
+        self.declare_loads(external_force=True)
+        return self.f_ext
+
+    def _check_configuration_open(self, what: str) -> None:
+        if self._loads_frozen:
+            raise InputError(f"{what}: the run has started with a step compiled without this "
+                             "effect; declare it before the first advance (System.declare_loads("
+                             "external_force=True, constraints=True) or set_weights)")
+
+    def _constraint_buffers(self) -> None:
+        if self.bc_mask.shape[0] != self.n:
+            self._check_configuration_open("prescribe_velocity/prescribe_spin")
+            self.bc_mask = np.zeros((self.n, 6))
+            self.bc_vel = np.zeros((self.n, 6))
+
     def prescribe_velocity(self, indices, velocity, components=(0, 1, 2), set_current=True) -> None:
         """Prescribe velocity components (m/s) of automata ``indices`` (fixed = zero velocity).
 
@@ -260,9 +374,7 @@ class System:
         the rates of the last step keep the velocity that really moved the automata.
         """
         idx = np.asarray(indices, np.int64)
-        if self.bc_mask.shape[0] != self.n:
-            self.bc_mask = np.zeros((self.n, 6))
-            self.bc_vel = np.zeros((self.n, 6))
+        self._constraint_buffers()
         vel = np.broadcast_to(np.asarray(velocity, float), (len(idx), 3))
         for c in components:
             self.bc_mask[idx, c] = 1.0
@@ -273,9 +385,7 @@ class System:
     def prescribe_spin(self, indices, omega, set_current=True) -> None:
         """Prescribe the angular velocity (rad/s) of automata ``indices`` (explicit rotation)."""
         idx = np.asarray(indices, np.int64)
-        if self.bc_mask.shape[0] != self.n:
-            self.bc_mask = np.zeros((self.n, 6))
-            self.bc_vel = np.zeros((self.n, 6))
+        self._constraint_buffers()
         om = np.broadcast_to(np.asarray(omega, float), (len(idx), 3))
         self.bc_mask[idx, 3:] = 1.0
         self.bc_vel[idx, 3:] = om
@@ -283,19 +393,15 @@ class System:
             self._w[0][idx] = om
 
     def release(self, indices=None) -> None:
-        """Remove prescribed velocities from ``indices`` (all when None)."""
+        """Remove prescribed velocities from ``indices`` (all when None). The buffers stay
+        (the compiled step keeps its configuration)."""
         if self.bc_mask.shape[0] != self.n:
             return
-        if indices is None:
-            self.bc_mask = np.zeros((1, 6))
-            self.bc_vel = np.zeros((1, 6))
-            return
-        self.bc_mask[np.asarray(indices, np.int64)] = 0.0
+        self.bc_mask[slice(None) if indices is None else np.asarray(indices, np.int64)] = 0.0
 
     def apply_force(self, indices, force) -> None:
         """Set the applied force (N) on automata ``indices`` (replaces the previous value)."""
-        if self.f_ext.shape[0] != self.n:
-            self.f_ext = np.zeros((self.n, 3))
+        self.declare_loads(external_force=True)
         self.f_ext[np.asarray(indices, np.int64)] = np.asarray(force, float)
 
     _AXES = {"x": 0, "y": 1, "z": 2}
@@ -391,6 +497,12 @@ class System:
             dt *= np.sqrt(1.0 + zeta**2) - zeta
         self._dt_limit = dt
         return dt
+
+    @property
+    def previous_dt(self) -> float:
+        """The step (s) that led to the current state: the last advance's, or the current
+        dt before any step (the stored velocities are then taken as v^{−1/2})."""
+        return self._dt_last if self._dt_last is not None else (self._dt or 0.0)
 
     @property
     def dt(self) -> float:
@@ -554,7 +666,7 @@ class System:
         v = self._v[0][members]
         v_max = float(np.sqrt((v * v).sum(axis=1).max()))
         f = self.force[members]
-        a_max = float((np.sqrt((f * f).sum(axis=1)) * self.ktab[self.kind[members], KC.INV_MASS]).max())
+        a_max = float((np.sqrt((f * f).sum(axis=1)) / self.mass[members]).max())
         for _ in range(2):
             travel = cl.remaining_travel(self._x[0])
             if travel > 0:
@@ -582,7 +694,12 @@ class System:
         if n_steps <= 0:
             return
         dt = self.dt
+        # the step before this run's first: its kick spans (dt_prev + dt)/2 and its history
+        # interval is dt_prev (a step size changed between runs)
+        dt_prev = self.previous_dt
         k, args = self._args()
+        self._loads_frozen = True
+        weights = self.weight_arrays()
         t0 = time.perf_counter()
         done = 0
         cl = self.contacts if k.contact else None
@@ -602,9 +719,11 @@ class System:
                 k, args = self._args(k)
             # a history set at t_n (start, stop(), restore of such a state) is not advanced
             # over the interval before it
-            first = 0.0 if self._history_current else dt
-            odd = k.run_steps(int(chunk), dt, first, *args, **extra)
+            first = 0.0 if self._history_current else dt_prev
+            odd = k.run_steps(int(chunk), dt, first, *args, weights=weights, dt_prev=dt_prev,
+                              **extra)
             self._history_current = False
+            dt_prev = self._dt_last = dt
             if odd:
                 self._x.reverse()
                 self._v.reverse()
@@ -624,6 +743,7 @@ class System:
             if self._fracture is not None and now % self.FRACTURE_EVERY == 0:
                 self._break_bonds(now, self.t + done * dt)
         self.wall["compile+run"] += time.perf_counter() - t0
+        self._state_stamp += 1
         self.t += n_steps * dt
         self.step_count += n_steps
         if check:
@@ -652,9 +772,120 @@ class System:
         """
         return diagnostics.evaluate(self)
 
-    def velocities(self) -> np.ndarray:
-        """(n, 3) synchronised velocities v^n (m/s)."""
-        return diagnostics.evaluate(self).velocity
+    def velocities(self, indices=None, out=None) -> np.ndarray:
+        """Synchronised velocities v^n = v^{n−1/2} + (dt_prev/2) F(x^n)/m̃ (m/s) at the
+        current time, of all automata ((n, 3), a new array) or of ``indices`` into ``out``
+        ((m, 3), returned). One force evaluation at the current state into buffers kept
+        from call to call (with contacts: a full :meth:`evaluate`)."""
+        if self.kernels().contact:
+            v = diagnostics.evaluate(self).velocity
+            if indices is None:
+                return v
+            out[:] = v[np.asarray(indices, np.int64)]
+            return out
+        force = self._evaluate_force_into_workspace()
+        idx = self._all if indices is None else np.asarray(indices, np.int64)
+        if out is None:
+            out = np.empty((len(idx), 3))
+        subset.synchronised_velocity(self._v[0], force, self._effective_mass()[2], self.bc_mask,
+                                     self.bc_vel, idx, 0.5 * self.previous_dt, out)
+        return out
+
+    def _evaluate_force_into_workspace(self) -> np.ndarray:
+        """F(x^n) (n, 3) at the current state (the state is not changed), in a buffer."""
+        k = self.kernels()
+        ws = getattr(self, "_ws", None)
+        if ws is None or ws["hist"].shape != self._h[0].shape or ws["buf"].shape[1] != k.pair_width:
+            n = self.n
+            ws = self._ws = dict(force=np.zeros((n, 3)), torque=np.zeros((n, 3)), xi=np.zeros(n),
+                                 omg=np.zeros((n, 3)), rot_inv=np.zeros((n, 6)),
+                                 hist=np.zeros_like(self._h[0]), diss=np.zeros(n),
+                                 buf=np.zeros((self.n_pairs, k.pair_width)),
+                                 pos=np.zeros((n, 3)), vel=np.zeros((n, 3)))
+            self._all = np.arange(n, dtype=np.int64)
+        dt = self.previous_dt
+        omg = ws["omg"]
+        omg[:] = self._w[0]
+        k.mean_strain_pass(self._x[0], self._v[0], ws["xi"], omg, ws["rot_inv"], self.nbr,
+                           self.nbr_pair, self.n_nbr, self.kind, self.ktab, self.shift, dt)
+        k.force_eval(self._x[0], self._v[0], omg, ws["pos"], ws["vel"], omg, ws["force"],
+                     ws["torque"], ws["xi"], self.nbr, self.nbr_pair, self.n_nbr, self.kind,
+                     self.ktab, self._h[0], ws["hist"], self.shift, self.bc_mask, self.bc_vel,
+                     self.f_ext, self.damping, ws["diss"], dt,
+                     0.0 if self._history_current else dt, ws["buf"], self.pair_i, self.pair_j,
+                     weights=self.weight_arrays())
+        if k.averaged:
+            k.averaged_rotation_pass(self._x[0], self._v[0], ws["pos"], ws["vel"], ws["force"],
+                                     ws["torque"], ws["rot_inv"], self.nbr, self.nbr_pair,
+                                     self.n_nbr, self.kind, self.ktab, self.shift, self.bc_mask,
+                                     self.bc_vel, self.weight_arrays()[0], 0.0, ws["diss"], 0.0,
+                                     0.0)
+        return ws["force"]
+
+    def _effective_mass(self) -> tuple:
+        """(m̃, J̃, 1/m̃) (n,) each: cached contiguous arrays for the subset kernels."""
+        cached = getattr(self, "_m_eff", None)
+        if cached is None or cached[0] != self._state_stamp_weights:
+            m = np.ascontiguousarray(self.mass)
+            self._m_eff = (self._state_stamp_weights, m, np.ascontiguousarray(self.inertia),
+                           1.0 / m)
+        return self._m_eff[1:]
+
+    # ------------------------------------------------------------------ subset access
+    # For an outer loop (the overlap coupling) that reads and corrects a fixed subset every
+    # step: ``indices`` an int64 array (other integer types are converted, which allocates),
+    # ``out``/values (m, 3) float64 buffers of the caller; nothing is allocated.
+    def get_positions(self, indices, out) -> np.ndarray:
+        """x^{n} of automata ``indices`` into ``out`` (m, 3) (m); returns ``out``."""
+        subset.gather(self._x[0], np.asarray(indices, np.int64), out)
+        return out
+
+    def get_half_step_velocities(self, indices, out) -> np.ndarray:
+        """v^{n−1/2} (after a step: the kicked v* of that step) of ``indices`` into ``out``
+        (m/s); returns ``out``."""
+        subset.gather(self._v[0], np.asarray(indices, np.int64), out)
+        return out
+
+    def set_half_step_velocities(self, indices, values) -> None:
+        """Overwrite v^{n−1/2} of ``indices`` with ``values`` (m, 3) (m/s); positions stay."""
+        subset.scatter(self._v[0], np.asarray(indices, np.int64), values)
+        self._state_stamp += 1
+
+    def get_half_step_spins(self, indices, out) -> np.ndarray:
+        """ω^{n−1/2} of ``indices`` into ``out`` (rad/s); returns ``out``."""
+        subset.gather(self._w[0], np.asarray(indices, np.int64), out)
+        return out
+
+    def correct_half_step_velocities(self, indices, dv) -> None:
+        """Velocity correction of a constraint, after :meth:`advance` (1): v^{n+1/2} += Δv
+        and x^{n+1} += dt Δv for automata ``indices`` (Δv (m, 3), m/s).
+
+        Identical (to round-off) to correcting the kicked v* before the drift: the step's
+        pair history was advanced over [t_{n−1}, t_n] from v^{n−1/2} and x^n, which the
+        correction does not touch, and the next step reads the corrected x^{n+1} and
+        v^{n+1/2}. The step's ``force`` gets the constraint force m̃ Δv/dt, so that
+        :meth:`get_step_start_velocities` includes it. Prescribed components must not be
+        corrected (the prescription would no longer hold).
+        """
+        subset.correct_half_step(self._x[0], self._v[0], self.force, self._effective_mass()[0],
+                                 np.asarray(indices, np.int64), dv, self.dt)
+        self._state_stamp += 1
+
+    def correct_half_step_spins(self, indices, dw) -> None:
+        """ω^{n+1/2} += Δω (m, 3) (rad/s) for ``indices`` after :meth:`advance` (1); the
+        step's torque gets J̃ Δω/dt."""
+        subset.correct_spin(self._w[0], self.torque, self._effective_mass()[1],
+                            np.asarray(indices, np.int64), dw, self.dt)
+        self._state_stamp += 1
+
+    def get_step_start_velocities(self, indices, out) -> np.ndarray:
+        """Synchronised velocities v^n at the start t_n = t − dt of the last step, for
+        ``indices`` into ``out`` (m/s): v^{n+1/2} − (dt/2) F^n/m̃ from the step's own force
+        (with the corrections made since), no force evaluation. Returns ``out``."""
+        subset.synchronised_velocity(self._v[0], self.force, self._effective_mass()[2],
+                                     self.bc_mask, self.bc_vel, np.asarray(indices, np.int64),
+                                     -0.5 * self.previous_dt, out)
+        return out
 
     def energies(self) -> dict:
         """Energy terms (J): kinetic (translational, rotational), elastic (central,
@@ -693,7 +924,9 @@ class System:
                 "dissipated": self.diss.copy(), "bc_mask": self.bc_mask.copy(),
                 "bc_vel": self.bc_vel.copy(), "f_ext": self.f_ext.copy(),
                 "damping": self.damping, "damping_compiled": self._damping_compiled, "t": self.t, "step": self.step_count,
-                "dt": self._dt if self._dt is not None else np.nan, "n": self.n, "n_pairs": self.n_pairs,
+                "dt": self._dt if self._dt is not None else np.nan,
+                "dt_last": self._dt_last if self._dt_last is not None else np.nan,
+                "n": self.n, "n_pairs": self.n_pairs,
                 "history_current": self._history_current, **self._contact_checkpoint(),
                 **self._fracture_checkpoint()}
 
@@ -740,7 +973,11 @@ class System:
         self.diss[:] = state["dissipated"]
         self.bc_mask = np.array(state["bc_mask"])
         self.bc_vel = np.array(state["bc_vel"])
-        self.f_ext = np.array(state["f_ext"])
+        f_ext = np.asarray(state["f_ext"], float)
+        if f_ext.shape == self.f_ext.shape:
+            self.f_ext[:] = f_ext          # a caller's live handle on the buffer stays valid
+        else:
+            self.f_ext = f_ext.copy()
         self.damping = float(state["damping"])
         self._damping_compiled = bool(state["damping_compiled"])
         self.t = float(state["t"])
@@ -748,6 +985,9 @@ class System:
         self._history_current = bool(state["history_current"])
         dt = float(state["dt"])
         self._dt = None if np.isnan(dt) else dt
+        dt_last = float(state.get("dt_last", np.nan))
+        self._dt_last = None if np.isnan(dt_last) else dt_last
+        self._state_stamp += 1
         self._force_step = -1
         cl = self.contacts
         if cl is not None:

@@ -85,6 +85,7 @@ def _split(s, steps: int) -> tuple:
     po, vo, wo, ho = out_state
     dt = s.dt
     nc = np.zeros((1, 3)), np.zeros((1, 3)), np.zeros(1)
+    wts = s.weight_arrays()
     t = dict(mean_strain_pass=0.0, pair_integrate_pass=0.0, halo_pass=0.0)
     if k.averaged:
         t["averaged_rotation_pass"] = 0.0
@@ -93,12 +94,12 @@ def _split(s, steps: int) -> tuple:
         k.mean_strain_pass(p0, v0, xi, w0, rot_inv, nbr, nbr_pair, n_nbr, kind, ktab, shift, dt)
         t1 = time.perf_counter()
         k.sweep_pass(p0, v0, w0, po, vo, wo, force, torque, xi, kind, ktab, h0, ho, shift, bcm,
-                     bcv, fext, damp, diss, dt, dt, pj, lay.own_ptr, lay.own_pair, lay.block_lo,
-                     lay.cross_ptr, lay.is_halo, lay.acc, lay.cross_buf, buf, *nc)
+                     bcv, fext, *wts, damp, diss, dt, dt, dt, pj, lay.own_ptr, lay.own_pair,
+                     lay.block_lo, lay.cross_ptr, lay.is_halo, lay.acc, lay.cross_buf, buf, *nc)
         t2 = time.perf_counter()
         if lay.halo.shape[0]:
-            k.halo_pass(p0, v0, w0, po, vo, wo, force, torque, kind, ktab, bcm, bcv, fext, damp,
-                        diss, dt, lay.halo, lay.halo_ptr, lay.halo_slot, lay.acc, lay.cross_buf,
+            k.halo_pass(p0, v0, w0, po, vo, wo, force, torque, kind, ktab, bcm, bcv, fext,
+                        wts[0], damp, diss, dt, dt, lay.halo, lay.halo_ptr, lay.halo_slot, lay.acc, lay.cross_buf,
                         *nc)
         t3 = time.perf_counter()
         t["mean_strain_pass"] += t1 - t0
@@ -106,7 +107,8 @@ def _split(s, steps: int) -> tuple:
         t["halo_pass"] += t3 - t2
         if k.averaged:
             k.averaged_rotation_pass(p0, v0, p1, v1, force, torque, rot_inv, nbr, nbr_pair,
-                                     n_nbr, kind, ktab, shift, bcm, bcv, damp, diss, dt)
+                                     n_nbr, kind, ktab, shift, bcm, bcv, wts[0], damp, diss,
+                                     dt, dt)
             t["averaged_rotation_pass"] += time.perf_counter() - t3
     total = sum(t.values())
     fraction = {name: round(v / total, 3) for name, v in t.items()}

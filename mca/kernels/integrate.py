@@ -47,10 +47,12 @@ def kick(i, fx, fy, fz, raw_x, raw_y, raw_z, v, v_out, inv_m, bc_mask, bc_vel, c
 
 @numba.njit(**JIT_FLAGS)
 def kick_drift(i, fx, fy, fz, pos, vel, pos_out, vel_out, force, inv_mass, bc_mask, bc_vel,
-               damping, dt, DAMPING, CONSTRAINTS):
-    """Translational kick + drift of automaton i; returns the damping power (W)."""
+               damping, dt_kick, dt, DAMPING, CONSTRAINTS):
+    """Translational kick over ``dt_kick`` + drift over ``dt`` of automaton i (s); returns
+    the damping power (W). ``dt_kick`` = (dt_{n−1/2} + dt_{n+1/2})/2: the step before t_n
+    and the one after may differ (a step size changed between runs); else dt_kick = dt."""
     power = kick(i, fx, fy, fz, force[i, 0], force[i, 1], force[i, 2], vel, vel_out, inv_mass,
-                 bc_mask, bc_vel, 0, damping, dt, DAMPING, CONSTRAINTS)
+                 bc_mask, bc_vel, 0, damping, dt_kick, DAMPING, CONSTRAINTS)
     pos_out[i, 0] = pos[i, 0] + dt * vel_out[i, 0]
     pos_out[i, 1] = pos[i, 1] + dt * vel_out[i, 1]
     pos_out[i, 2] = pos[i, 2] + dt * vel_out[i, 2]
@@ -59,14 +61,16 @@ def kick_drift(i, fx, fy, fz, pos, vel, pos_out, vel_out, force, inv_mass, bc_ma
 
 @numba.njit(**JIT_FLAGS)
 def finish(i, fx, fy, fz, tx, ty, tz, dsum, pos, vel, omg, pos_out, vel_out, omg_out, force,
-           torque, kind, ktab, bc_mask, bc_vel, f_ext, damping, diss, dt, f_contact, t_contact,
-           diss_contact, INTEGRATE, USE_OMEGA, ROT_EXPLICIT, ROT_AVERAGED, DISSIPATION, DAMPING,
-           CONSTRAINTS, EXTERNAL, CONTACT):
+           torque, kind, ktab, bc_mask, bc_vel, f_ext, w_aut, damping, diss, dt_kick, dt,
+           f_contact, t_contact, diss_contact, INTEGRATE, USE_OMEGA, ROT_EXPLICIT, ROT_AVERAGED,
+           DISSIPATION, DAMPING, CONSTRAINTS, EXTERNAL, CONTACT, WEIGHTS):
     """Automaton i's pair sums (force fx.. N, torque tx.. N·m, dissipation rate dsum W) are
     complete: add applied and contact loads, write ``force``/``torque``, kick + drift into
     the ``*_out`` arrays (may be the inputs: in place) and add the step's dissipated energy
     to ``diss`` (J). With averaged rotation the kick is pass 3's (only outputs here).
-    Without INTEGRATE (a force evaluation): outputs only, ``diss`` gets the rate (W)."""
+    Without INTEGRATE (a force evaluation): outputs only, ``diss`` gets the rate (W).
+    The kick spans ``dt_kick``, the drift ``dt`` (s; see :func:`kick_drift`). WEIGHTS:
+    ``w_aut[i, 0]`` = 1/w_i scales 1/m and 1/J (overlap weight of the mass, m̃ = w m)."""
     ki = kind[i]
     if EXTERNAL:
         fx += f_ext[i, 0]
@@ -90,15 +94,16 @@ def finish(i, fx, fy, fz, tx, ty, tz, dsum, pos, vel, omg, pos_out, vel_out, omg
         if DISSIPATION:
             diss[i] = dsum
         return
+    inv_w = w_aut[i, 0] if WEIGHTS else 1.0
     if not ROT_AVERAGED:
         dsum += kick_drift(i, fx, fy, fz, pos, vel, pos_out, vel_out, force,
-                           ktab[ki, KC.INV_MASS], bc_mask, bc_vel, damping, dt, DAMPING,
-                           CONSTRAINTS)
+                           ktab[ki, KC.INV_MASS] * inv_w, bc_mask, bc_vel, damping, dt_kick, dt,
+                           DAMPING, CONSTRAINTS)
     if ROT_EXPLICIT:
         dsum += kick(i, tx, ty, tz, torque[i, 0], torque[i, 1], torque[i, 2], omg, omg_out,
-                     ktab[ki, KC.INV_INERTIA], bc_mask, bc_vel, 3, damping, dt, DAMPING,
-                     CONSTRAINTS)
+                     ktab[ki, KC.INV_INERTIA] * inv_w, bc_mask, bc_vel, 3, damping, dt_kick,
+                     DAMPING, CONSTRAINTS)
     if DISSIPATION:
-        diss[i] += dt * dsum
+        diss[i] += dt_kick * dsum
     if CONTACT:
         diss[i] += diss_contact[i]

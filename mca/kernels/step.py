@@ -58,6 +58,8 @@ from .sweep import acc_width, bond_vector, build_sweep, sweep_layout
 _CACHE: dict = {}
 _NO_CONTACT = (np.zeros((1, 3)), np.zeros((1, 3)), np.zeros(1))  # unused contact inputs
 _NO_BUF = np.zeros((1, 1))  # pair_buf of the step (written only by force evaluations)
+#: weights of a configuration without overlap weights (never read): w_aut (1, 2), w_pair (1,)
+NO_WEIGHTS = (np.ones((1, 2)), np.ones(1))
 
 
 @numba.njit(**JIT_FLAGS)
@@ -100,6 +102,7 @@ def _build(cfg):
     EXTERNAL = cfg.external_force
     PERIODIC = cfg.periodic
     CONTACT = cfg.contact
+    WEIGHTS = cfg.weights
     HIST = SHEAR or BENDING
     COL_Q = 9 if USE_OMEGA else 3
     PAIR_WIDTH = COL_Q + 1 + (1 if DISSIPATION else 0)
@@ -110,7 +113,8 @@ def _build(cfg):
     def mean_strain_pass(pos, vel, xi_bar, omg, rot_inv, nbr, nbr_pair, n_nbr, kind, ktab, shift, dt):
         """Pass 1: ξ̄_i (n,) and, for averaged rotation, ω_i (n, 3) and the inverse of the
         neighbourhood's rotational tensor I_g (n, 6: xx yy zz xy xz yz, 1/m²), kept for the
-        torque redistribution of pass 3."""
+        torque redistribution of pass 3. ``dt`` (s): the interval [t_{n−1}, t_n] of
+        v^{n−1/2} (the previous step; its midpoint carries the bonds of ω_i)."""
         n = pos.shape[0]
         for i in prange(n):
             ki = kind[i]
@@ -194,8 +198,8 @@ def _build(cfg):
     flags = dict(PERIODIC=PERIODIC, SHEAR=SHEAR, USE_OMEGA=USE_OMEGA, BENDING=BENDING,
                  VISC_N=VISC_N, VISC_T=VISC_T, ROT_EXPLICIT=ROT_EXPLICIT,
                  ROT_AVERAGED=ROT_AVERAGED, DISSIPATION=DISSIPATION, DAMPING=DAMPING,
-                 CONSTRAINTS=CONSTRAINTS, EXTERNAL=EXTERNAL, CONTACT=CONTACT, COL_Q=COL_Q,
-                 parallel=cfg.parallel)
+                 CONSTRAINTS=CONSTRAINTS, EXTERNAL=EXTERNAL, CONTACT=CONTACT, WEIGHTS=WEIGHTS,
+                 COL_Q=COL_Q, parallel=cfg.parallel)
     sweep_step, halo_step = build_sweep(INTEGRATE=True, RECORD=False, **flags)
     sweep_eval, halo_eval = build_sweep(INTEGRATE=False, RECORD=True, **flags)
     ACC_WIDTH = acc_width(USE_OMEGA, DISSIPATION)
@@ -222,17 +226,18 @@ def _build(cfg):
         return lay
 
     def pass2(sweep, halo, p, v, w, po, vo, wo, force, torque, xi_bar, kind, ktab, h, ho, shift,
-              bc_mask, bc_vel, f_ext, damping, diss, dt, dt_hist, pair_j, lay, pair_buf,
-              contact_out):
+              bc_mask, bc_vel, f_ext, weights, damping, diss, dt_kick, dt, dt_hist, pair_j, lay,
+              pair_buf, contact_out):
         f_c, t_c, d_c = contact_out
+        w_aut, w_pair = weights
         sweep(p, v, w, po, vo, wo, force, torque, xi_bar, kind, ktab, h, ho, shift, bc_mask,
-              bc_vel, f_ext, damping, diss, dt, dt_hist, pair_j, lay.own_ptr, lay.own_pair,
-              lay.block_lo, lay.cross_ptr, lay.is_halo, lay.acc, lay.cross_buf, pair_buf,
-              f_c, t_c, d_c)
+              bc_vel, f_ext, w_aut, w_pair, damping, diss, dt_kick, dt, dt_hist, pair_j,
+              lay.own_ptr, lay.own_pair, lay.block_lo, lay.cross_ptr, lay.is_halo, lay.acc,
+              lay.cross_buf, pair_buf, f_c, t_c, d_c)
         if lay.halo.shape[0]:
-            halo(p, v, w, po, vo, wo, force, torque, kind, ktab, bc_mask, bc_vel, f_ext, damping,
-                 diss, dt, lay.halo, lay.halo_ptr, lay.halo_slot, lay.acc, lay.cross_buf, f_c,
-                 t_c, d_c)
+            halo(p, v, w, po, vo, wo, force, torque, kind, ktab, bc_mask, bc_vel, f_ext, w_aut,
+                 damping, diss, dt_kick, dt, lay.halo, lay.halo_ptr, lay.halo_slot, lay.acc,
+                 lay.cross_buf, f_c, t_c, d_c)
 
     def make_force_pass(INTEGRATE):
         sweep, halo = (sweep_step, halo_step) if INTEGRATE else (sweep_eval, halo_eval)
@@ -240,7 +245,7 @@ def _build(cfg):
         def force_pass(pos, vel, omg, pos_out, vel_out, omg_out, force, torque, xi_bar,
                        nbr, nbr_pair, n_nbr, kind, ktab, hist, hist_out, shift,
                        bc_mask, bc_vel, f_ext, damping, diss, dt, dt_hist, pair_buf, pair_i, pair_j,
-                       contact_out=_NO_CONTACT, layout=None):
+                       contact_out=_NO_CONTACT, layout=None, weights=NO_WEIGHTS, dt_kick=None):
             """Pass 2 (kernels/sweep.py): pair forces and history, each pair once; with
             INTEGRATE kick + drift into the ``*_out`` arrays (which may be the inputs),
             else (a force evaluation) ``pair_buf (npairs, PAIR_WIDTH)`` is filled.
@@ -249,11 +254,14 @@ def _build(cfg):
             over: dt, or 0 for the first step after the history was set at t_n (a start, a
             stop, user initial conditions). ``contact_out``: (f_contact, t_contact,
             diss_contact) of the contact pass (read only when the config has contacts).
+            ``weights``: (w_aut (n, 2), w_pair (npairs,)) with overlap weights (read only
+            when the config has them). ``dt_kick``: the kick's span (default dt).
             ``nbr``, ``nbr_pair``, ``n_nbr`` are not used (kept for the callers)."""
             lay = layout if layout is not None else layout_for(pos.shape[0], pair_i, pair_j)
             pass2(sweep, halo, pos, vel, omg, pos_out, vel_out, omg_out, force, torque, xi_bar,
-                  kind, ktab, hist, hist_out, shift, bc_mask, bc_vel, f_ext, damping, diss, dt,
-                  dt_hist, pair_j, lay, pair_buf if not INTEGRATE else _NO_BUF, contact_out)
+                  kind, ktab, hist, hist_out, shift, bc_mask, bc_vel, f_ext, weights, damping,
+                  diss, dt if dt_kick is None else dt_kick, dt, dt_hist, pair_j, lay,
+                  pair_buf if not INTEGRATE else _NO_BUF, contact_out)
 
         return force_pass
 
@@ -275,13 +283,15 @@ def _build(cfg):
 
     @numba.njit(**par)
     def averaged_rotation_pass(pos, vel, pos_out, vel_out, force, torque, rot_inv, nbr, nbr_pair,
-                               n_nbr, kind, ktab, shift, bc_mask, bc_vel, damping, diss, dt):
+                               n_nbr, kind, ktab, shift, bc_mask, bc_vel, w_aut, damping, diss,
+                               dt_kick, dt):
         """Pass 3 (rotation = averaged): turn the torques into forces, then kick + drift.
 
         ω_i = I_g⁻¹ Σ_j r_ij × Δv_ij is a linear map of the velocities, so the power T_i·ω_i
         of the contact-point torques is delivered exactly by forces (I_g⁻¹T_i) × r_ij on
         each neighbour j and minus their sum on i (I_g frozen within the step): the
-        averaged mode then conserves energy like the explicit one.
+        averaged mode then conserves energy like the explicit one. The kick spans
+        ``dt_kick``, the drift ``dt`` (s); ``w_aut[i, 0]`` = 1/w_i with overlap weights.
         """
         n = pos.shape[0]
         for i in prange(n):
@@ -304,15 +314,18 @@ def _build(cfg):
             force[i, 0] = fx
             force[i, 1] = fy
             force[i, 2] = fz
-            d = kick_drift(i, fx, fy, fz, pos, vel, pos_out, vel_out, force,
-                           ktab[kind[i], KC.INV_MASS], bc_mask, bc_vel, damping, dt, DAMPING, CONSTRAINTS)
+            inv_m = ktab[kind[i], KC.INV_MASS]
+            if WEIGHTS:
+                inv_m *= w_aut[i, 0]
+            d = kick_drift(i, fx, fy, fz, pos, vel, pos_out, vel_out, force, inv_m, bc_mask,
+                           bc_vel, damping, dt_kick, dt, DAMPING, CONSTRAINTS)
             if DISSIPATION:
-                diss[i] += dt * d
+                diss[i] += dt_kick * d
 
     def run_steps(n_steps, dt, first_dt_hist, pos0, vel0, omg0, pos1, vel1, omg1, force, torque, xi_bar, rot_inv,
                   nbr, nbr_pair, n_nbr, kind, ktab, hist0, hist1, shift, bc_mask, bc_vel,
                   f_ext, damping, diss, pair_buf, pair_i, pair_j, contact=None, contact_hist=None,
-                  layout=None):
+                  layout=None, weights=NO_WEIGHTS, dt_prev=None):
         """Advance n_steps; returns 1 if the caller must swap the buffers (the state is then
         in pos1, vel1, omg1, hist1 and the contact history in contact_hist[1]).
 
@@ -324,6 +337,12 @@ def _build(cfg):
         first step of an odd count goes 0→1 so that the result lands where the caller
         expects it); with averaged rotation the buffers alternate 0→1→0…. ``layout``: the
         sweep layout (:func:`layout_for`; looked up when None). ``pair_buf`` is not used.
+        ``weights``: as in ``force_pass``.
+
+        ``dt_prev``: the step before this run's first (s; default dt). A leapfrog whose step
+        changes from dt_prev to dt kicks v^{n−1/2} → v^{n+1/2} over (dt_prev + dt)/2 (the
+        span between the two half steps), and ``first_dt_hist`` is then dt_prev (the
+        history's interval [t_{n−1}, t_n]) or 0 for a history set at t_n.
 
         The loop is Python: a jitted driver would hold the pass dispatchers in its closure,
         which numba's on-disk cache cannot key, so every process would recompile it. The
@@ -338,21 +357,27 @@ def _build(cfg):
         in_place = IN_PLACE
         if in_place and n_steps % 2 == 0:
             dst = src
+        dt_kick = dt if dt_prev is None else 0.5 * (dt_prev + dt)
+        dt_mid = dt if dt_prev is None else dt_prev
         for step in range(n_steps):
+            if step == 1:
+                dt_kick = dt_mid = dt
             dt_hist = first_dt_hist if step == 0 else dt
             p, v, w, h = src
             po, vo, wo, ho = dst
-            mean_strain_pass(p, v, xi_bar, w, rot_inv, nbr, nbr_pair, n_nbr, kind, ktab, shift, dt)
+            mean_strain_pass(p, v, xi_bar, w, rot_inv, nbr, nbr_pair, n_nbr, kind, ktab, shift,
+                             dt_mid)
             if CONTACT:
                 contact_out = contact_step(p, v, w, xi_bar, kind, ktab, dt_hist, contact, c_src,
                                            c_dst)
                 c_src, c_dst = c_dst, c_src
             pass2(sweep_step, halo_step, p, v, w, po, vo, wo, force, torque, xi_bar, kind, ktab,
-                  h, ho, shift, bc_mask, bc_vel, f_ext, damping, diss, dt, dt_hist, pair_j, lay,
-                  _NO_BUF, contact_out)
+                  h, ho, shift, bc_mask, bc_vel, f_ext, weights, damping, diss, dt_kick, dt,
+                  dt_hist, pair_j, lay, _NO_BUF, contact_out)
             if ROT_AVERAGED:
                 averaged_rotation_pass(p, v, po, vo, force, torque, rot_inv, nbr, nbr_pair, n_nbr,
-                                       kind, ktab, shift, bc_mask, bc_vel, damping, diss, dt)
+                                       kind, ktab, shift, bc_mask, bc_vel, weights[0], damping,
+                                       diss, dt_kick, dt)
             if in_place:
                 src = dst
             else:
@@ -364,6 +389,7 @@ def _build(cfg):
                     contact=CONTACT,
                     averaged_rotation_pass=averaged_rotation_pass, hist=HIST,
                     use_omega=USE_OMEGA, explicit=ROT_EXPLICIT, averaged=ROT_AVERAGED,
+                    weights=WEIGHTS,
                     pair_width=PAIR_WIDTH, col_q=COL_Q, layout_for=layout_for,
                     sweep_pass=sweep_step, halo_pass=halo_step, in_place=IN_PLACE,
                     acc_width=ACC_WIDTH)

@@ -140,14 +140,31 @@ def sweep_layout(n: int, pair_i: np.ndarray, pair_j: np.ndarray, n_blocks: int,
                        cross_buf=np.zeros((max(len(cross), 1), width)))
 
 
+@numba.njit(**JIT_FLAGS)
+def weighted_central_stress(sig, w_pair, w_a, w_b, mean_a, mean_b, beta_q):
+    """Central specific stress (Pa) of an overlap-weighted pair.
+
+    The pair's stress σ = −2G_a ξ⁰_ab + β_q B_a ξ̄_a + (1 − β_q) B_b ξ̄_b (the equal-stress
+    split with β_q = c_b/(c_a + c_b)) is −(1/S) ∂U/∂r of the central energy split as
+    U = Σ_pairs P_ab + Σ_i Φ_i: a pair part P (the bond strains) and each automaton's
+    mean-strain part Φ_i(ξ̄_i) (see mca.diagnostics). The weighted energy
+    Σ w_ab P_ab + Σ w_i Φ_i gives w_ab σ with the mean-strain terms re-weighted from w_ab to
+    the ends' own weights w_a, w_b. Per automaton, because Φ_i couples all bonds of i: a
+    per-pair weight of it would give forces that are not a gradient (energy not conserved).
+    ``mean_a`` = B_a ξ̄_a, ``mean_b`` = B_b ξ̄_b (Pa).
+    """
+    return (w_pair * sig + (w_a - w_pair) * beta_q * mean_a
+            + (w_b - w_pair) * (1.0 - beta_q) * mean_b)
+
+
 def acc_width(use_omega: bool, dissipation: bool) -> int:
     """Columns of the accumulators: force (3), torque (3, with rotation), dissipation (1)."""
     return 3 + (3 if use_omega else 0) + (1 if dissipation else 0)
 
 
 def build_sweep(*, PERIODIC, SHEAR, USE_OMEGA, BENDING, VISC_N, VISC_T, ROT_EXPLICIT,
-                ROT_AVERAGED, DISSIPATION, DAMPING, CONSTRAINTS, EXTERNAL, CONTACT, INTEGRATE,
-                RECORD, COL_Q, parallel):
+                ROT_AVERAGED, DISSIPATION, DAMPING, CONSTRAINTS, EXTERNAL, CONTACT, WEIGHTS,
+                INTEGRATE, RECORD, COL_Q, parallel):
     """``sweep_pass`` and ``halo_pass`` specialised for the flags (closure constants).
 
     INTEGRATE: kick + drift each automaton (not with averaged rotation: pass 3 does) and
@@ -155,6 +172,10 @@ def build_sweep(*, PERIODIC, SHEAR, USE_OMEGA, BENDING, VISC_N, VISC_T, ROT_EXPL
     RECORD: also write ``pair_buf (npairs, ≥ COL_Q + 1 [+1])``: force on b (0:3, N), with
     rotation the torques on a (3:6) and b (6:9) (N·m), q_ab (COL_Q, m), with dissipation
     its rate (COL_Q + 1, W).
+    WEIGHTS (overlap coupling): the pair's forces, torques and dissipation are scaled by its
+    weight ``w_pair[p]`` except the mean-strain (many-body) part of the central stress, which
+    is scaled by each end's own weight ``w_aut[i, 1]`` (see :func:`weighted_central_stress`);
+    ``w_aut[i, 0]`` = 1/w_i scales the inverse mass and inertia in the kick.
     """
     COL_D = acc_width(USE_OMEGA, DISSIPATION) - 1
     COL_DISS = COL_Q + 1
@@ -162,14 +183,15 @@ def build_sweep(*, PERIODIC, SHEAR, USE_OMEGA, BENDING, VISC_N, VISC_T, ROT_EXPL
 
     @numba.njit(**par)
     def sweep_pass(pos, vel, omg, pos_out, vel_out, omg_out, force, torque, xi_bar, kind, ktab,
-                   hist, hist_out, shift, bc_mask, bc_vel, f_ext, damping, diss, dt, dt_hist,
-                   pair_j, own_ptr, own_pair, block_lo, cross_ptr, is_halo, acc, cross_buf,
-                   pair_buf, f_contact, t_contact, diss_contact):
+                   hist, hist_out, shift, bc_mask, bc_vel, f_ext, w_aut, w_pair, damping, diss,
+                   dt_kick, dt, dt_hist, pair_j, own_ptr, own_pair, block_lo, cross_ptr, is_halo,
+                   acc, cross_buf, pair_buf, f_contact, t_contact, diss_contact):
         """Pass 2: the pairs of each block in owner order; non-halo automata finished (and
         integrated in place when ``pos_out`` is ``pos`` etc.) as soon as complete.
-        ``dt_hist`` (s): the interval [t_{n−1}, t_n] the pair history is advanced over
-        (0 for the first step after the history was set at t_n). ``hist_out`` may be
-        ``hist`` (row p is read before it is written)."""
+        ``dt_hist`` (s): the interval [t_{n−1}, t_n] the pair history is advanced over and
+        whose midpoint carries the rates' pair axis (0 for the first step after the history
+        was set at t_n); ``dt_kick`` (s) the kick's span, ``dt`` the drift's. ``hist_out`` may
+        be ``hist`` (row p is read before it is written)."""
         for blk in prange(block_lo.shape[0] - 1):
             hi = block_lo[blk + 1]
             c = cross_ptr[blk]
@@ -204,10 +226,11 @@ def build_sweep(*, PERIODIC, SHEAR, USE_OMEGA, BENDING, VISC_N, VISC_T, ROT_EXPL
                         dvz = vel[ib, 2] - vel[ia, 2]
                     if SHEAR:
                         # rates over [t_{n-1}, t_n] use v^{n-1/2} and the mid-step axis
-                        # (x^{n-1/2} = x^n − dt/2 v^{n-1/2}): second order, so no energy drift
-                        hx = dx - 0.5 * dt * dvx
-                        hy = dy - 0.5 * dt * dvy
-                        hz = dz - 0.5 * dt * dvz
+                        # (x^{n-1/2} = x^n − dt_hist/2 v^{n-1/2}): second order, no energy
+                        # drift; the interval is the previous step's (dt may have changed)
+                        hx = dx - 0.5 * dt_hist * dvx
+                        hy = dy - 0.5 * dt_hist * dvy
+                        hz = dz - 0.5 * dt_hist * dvz
                         rh = sqrt(hx * hx + hy * hy + hz * hz)
                         # one division for both reciprocals (saves one of the pair's three)
                         inv_prod = 1.0 / (r * rh)
@@ -235,6 +258,12 @@ def build_sweep(*, PERIODIC, SHEAR, USE_OMEGA, BENDING, VISC_N, VISC_T, ROT_EXPL
                         vn = dvx * nx + dvy * ny + dvz * nz
                         sig -= eta_n * vn * inv_r
                         pair_diss += eta_n * S * vn * vn * inv_r
+                    w_p = 1.0
+                    if WEIGHTS:
+                        w_p = w_pair[p]
+                        sig = weighted_central_stress(sig, w_p, w_aut[ia, 1], w_aut[ib, 1],
+                                                      B_a * xa, ktab[kb, KC.B] * xi_bar[ib],
+                                                      ktab[ka, col + KC.P_Q_BETA])
                     Fx = sig * S * nx
                     Fy = sig * S * ny
                     Fz = sig * S * nz
@@ -304,9 +333,12 @@ def build_sweep(*, PERIODIC, SHEAR, USE_OMEGA, BENDING, VISC_N, VISC_T, ROT_EXPL
                             tauy -= eta_t * Wy * inv_r
                             tauz -= eta_t * Wz * inv_r
                             pair_diss += eta_t * S * (Wx * Wx + Wy * Wy + Wz * Wz) * inv_r
-                        Ftx = taux * S
-                        Fty = tauy * S
-                        Ftz = tauz * S
+                        S_t = S
+                        if WEIGHTS:
+                            S_t = S * w_p
+                        Ftx = taux * S_t
+                        Fty = tauy * S_t
+                        Ftz = tauz * S_t
                         Fx += Ftx
                         Fy += Fty
                         Fz += Ftz
@@ -334,12 +366,18 @@ def build_sweep(*, PERIODIC, SHEAR, USE_OMEGA, BENDING, VISC_N, VISC_T, ROT_EXPL
                             hist_out[p, 3] = mx
                             hist_out[p, 4] = my
                             hist_out[p, 5] = mz
+                            if WEIGHTS:
+                                mx *= w_p
+                                my *= w_p
+                                mz *= w_p
                             tqa_x += mx
                             tqa_y += my
                             tqa_z += mz
                             tqb_x -= mx
                             tqb_y -= my
                             tqb_z -= mz
+                    if WEIGHTS:
+                        pair_diss *= w_p
                     if RECORD:
                         pair_buf[p, 0] = Fx
                         pair_buf[p, 1] = Fy
@@ -405,15 +443,15 @@ def build_sweep(*, PERIODIC, SHEAR, USE_OMEGA, BENDING, VISC_N, VISC_T, ROT_EXPL
                     if DISSIPATION:
                         acc[ia, COL_D] = 0.0
                     finish(ia, fx, fy, fz, tx, ty, tz, dsum, pos, vel, omg, pos_out, vel_out,
-                           omg_out, force, torque, kind, ktab, bc_mask, bc_vel, f_ext, damping,
-                           diss, dt, f_contact, t_contact, diss_contact, INTEGRATE, USE_OMEGA,
-                           ROT_EXPLICIT, ROT_AVERAGED, DISSIPATION, DAMPING, CONSTRAINTS,
-                           EXTERNAL, CONTACT)
+                           omg_out, force, torque, kind, ktab, bc_mask, bc_vel, f_ext, w_aut,
+                           damping, diss, dt_kick, dt, f_contact, t_contact, diss_contact,
+                           INTEGRATE, USE_OMEGA, ROT_EXPLICIT, ROT_AVERAGED, DISSIPATION,
+                           DAMPING, CONSTRAINTS, EXTERNAL, CONTACT, WEIGHTS)
 
     @numba.njit(**par)
     def halo_pass(pos, vel, omg, pos_out, vel_out, omg_out, force, torque, kind, ktab, bc_mask,
-                  bc_vel, f_ext, damping, diss, dt, halo, halo_ptr, halo_slot, acc, cross_buf,
-                  f_contact, t_contact, diss_contact):
+                  bc_vel, f_ext, w_aut, damping, diss, dt_kick, dt, halo, halo_ptr, halo_slot,
+                  acc, cross_buf, f_contact, t_contact, diss_contact):
         """After the sweep: the halo automata's own sums plus their cross rows, finished."""
         for h in prange(halo.shape[0]):
             i = halo[h]
@@ -449,8 +487,9 @@ def build_sweep(*, PERIODIC, SHEAR, USE_OMEGA, BENDING, VISC_N, VISC_T, ROT_EXPL
                 if DISSIPATION:
                     dsum += cross_buf[c, COL_D]
             finish(i, fx, fy, fz, tx, ty, tz, dsum, pos, vel, omg, pos_out, vel_out, omg_out,
-                   force, torque, kind, ktab, bc_mask, bc_vel, f_ext, damping, diss, dt,
-                   f_contact, t_contact, diss_contact, INTEGRATE, USE_OMEGA, ROT_EXPLICIT,
-                   ROT_AVERAGED, DISSIPATION, DAMPING, CONSTRAINTS, EXTERNAL, CONTACT)
+                   force, torque, kind, ktab, bc_mask, bc_vel, f_ext, w_aut, damping, diss,
+                   dt_kick, dt, f_contact, t_contact, diss_contact, INTEGRATE, USE_OMEGA,
+                   ROT_EXPLICIT, ROT_AVERAGED, DISSIPATION, DAMPING, CONSTRAINTS, EXTERNAL,
+                   CONTACT, WEIGHTS)
 
     return sweep_pass, halo_pass
