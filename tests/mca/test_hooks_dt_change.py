@@ -23,10 +23,12 @@ def _pair(mode):
     kw = dict(central_only=True) if mode == "axial" else dict(rotation="none")
     s = System([Body("pair", ((0, 0, 0), (1.5 * D, 0.5 * D, 0.5 * D)), STEEL, "sc", D)], **kw)
     assert s.n == 2 and s.n_pairs == 1
-    # one mode: the stable limit is 2/ω (the power iteration of stable_dt underflows on
-    # two automata), with ω ≤ the transverse or axial one (k ≤ 2 M_p S/r)
-    s._dt_limit = 2.0 / np.sqrt(4.0 * STEEL.p_wave_modulus * D / s.mass[0])
     return s
+
+
+def _limit(s):
+    """2/ω for a pair stiffness 2 M_p S/r, above the axial and the transverse one (s)."""
+    return 2.0 / np.sqrt(4.0 * STEEL.p_wave_modulus * D / s.mass[0])
 
 
 def _axial_stiffness(s):
@@ -83,7 +85,7 @@ def _energy_fluctuation(alternate, n_changes=400):
     """max |E/E0 − 1| of the transverse pair over 400 × 3 steps of 0.2 × the limit, the step
     alternating with 0.45 × that every 3 steps when ``alternate``."""
     s = _pair("transverse")
-    dt = 0.2 * s._dt_limit
+    dt = 0.2 * _limit(s)
     s.set_dt(dt)
     s.half_step_velocities[1] = (0.3, 1.0, 0.0)
     s.half_step_velocities[0] = (-0.3, -1.0, 0.0)
