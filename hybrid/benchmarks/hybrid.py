@@ -103,7 +103,9 @@ def one(kind, size, zone, rows, h_overlap, h_far, width, duration, dt) -> dict:
         step = model.step.step
         out.update(automata=s.n, fem_cells=int(model.solver.n_cells),
                    tied=int(len(model.weights.tied)))
-    probe = int(np.argmin(np.sum((s.reference_positions - centre - [2 * D, 0, 0]) ** 2, axis=1)))
+    # a generic point (no ties between lattice sites): the same site in both lattices
+    target = centre + np.array([2.1, 0.2, 0.3]) * D
+    probe = int(np.argmin(np.sum((s.reference_positions - target) ** 2, axis=1)))
     out["build_s"] = time.perf_counter() - t0
     args = (1,) if kind == "full" else ()
     step(*args)                                            # compile or load from the cache

@@ -68,7 +68,8 @@ def test_uniform_dilation_stays_uniform_in_the_discrete_region():
         S = model.system.stress()[free].mean(axis=0)
         worst = max(worst, float(np.max(np.abs(S - sigma * np.eye(3)))) / sigma)
     print("patch stress error", worst)
-    # measured 1.5 % (SC, 4 overlap rows, h = d): above the 1 % goal, see the closing note
+    # measured 1.2-1.5 % (SC, 4 overlap rows, elements of 2 d): above the 1 % goal; the
+    # residual is the lattice sampling of the P1 shape functions in the overlap
     assert worst < 0.03
 
 
