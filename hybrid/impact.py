@@ -6,6 +6,16 @@ other at ±V/2 (centre-of-mass frame). Contacts between the bodies are compiled 
 step (mca.physics: "2 bodies can touch"). The run continues until the blocks have
 separated (no pair in contact for ``apart_checks`` consecutive checks) or ``max_steps``.
 
+Refused before anything is built (InputError): a closing speed outside the elastic
+model's range (mca.limits.check_impact_speed: the 1D impact strain V/(2 c_P) above
+mca.limits.MAX_IMPACT_STRAIN), and blocks that would not fit in memory (``size``).
+
+The step is the smaller of ``dt_factor`` × the elastic stable step and the kinematic limit
+of the contact members' speed (mca.system.System.kinematic_dt); ``time_step`` says which
+governed. Chunks that outran the contact list are redone (``contact['redos']``); the
+``interface_gap`` (lowest automaton of the upper block minus highest of the lower, m) is
+positive after a rebound and negative if the blocks passed through each other.
+
 Reported (SI): the peak and final total energy E = kinetic + elastic (contact springs
 included) + dissipated, relative to the initial; the momentum error |p − p0| relative to
 the momentum of one block; the rebound ratio (upper block's mean velocity after / before).
@@ -24,6 +34,7 @@ import numpy as np
 
 from mca.contact_demo import place_on_top
 from mca.errors import InputError
+from mca.limits import check_block_memory, check_impact_speed
 from mca.materials import Material
 from hybrid.lab import packing_3d
 from mca.system import Body, System
@@ -49,6 +60,9 @@ class ImpactResult:
     contact: dict
     wall_s: float
     physics: dict
+    time_step: dict | None = None
+    interface_gap: float | None = None
+    memory_estimate: dict | None = None
     broken_bonds: int | None = None
     first_break_step: int | None = None
 
@@ -69,8 +83,10 @@ def run_impact(speed: float, material: Material, packing: str = "fcc", size: int
         raise InputError(f"--size: at least 2 automata per edge, got {size}")
     if not (0 < dt_factor <= 1):
         raise InputError(f"--dt-factor: must be in (0, 1], got {dt_factor}")
+    check_impact_speed(speed, material, key="--speed")
     t0 = time.perf_counter()
     box = ((0.0, 0.0, 0.0), (size * d, size * d, size * d))
+    memory = check_block_memory(box, pk, d, "--size", blocks=2)
     system = System([Body("lower", box, material, packing, d, velocity=(0, 0, speed / 2)),
                      Body("upper", box, material, packing, d, velocity=(0, 0, -speed / 2))],
                     rotation=rotation)
@@ -99,6 +115,8 @@ def run_impact(speed: float, material: Material, packing: str = "fcc", size: int
     final = e["total"] + e["dissipated"]
     p_err = float(np.linalg.norm(system.momentum() - p0) / p_block)
     v_after = system.velocities()[up, 2].mean()
+    z = system.positions[:, 2]
+    gap_end = float(z[up].min() - z[~up].max())
     fracture = system.physics().reasons["fracture"][0]
     broken = system.broken_pairs
     return ImpactResult(speed=float(speed), packing=pk.name, automata=system.n, steps=steps,
@@ -108,7 +126,10 @@ def run_impact(speed: float, material: Material, packing: str = "fcc", size: int
                         peak_balance_rel=float(peak_balance / e0),
                         final_balance_rel=float((final + e["fracture"]) / e0),
                         rebound_ratio=float(-v_after / v_before), separated=apart >= apart_checks,
-                        contact=dict(system.contacts.stats(), skin_overruns=system.contact_skin_overruns), wall_s=time.perf_counter() - t0,
-                        physics=system.physics().as_dict(),
+                        contact=dict(system.contacts.stats(), skin_overruns=system.contact_skin_overruns,
+                                     redos=system.contact_redos),
+                        wall_s=time.perf_counter() - t0, physics=system.physics().as_dict(),
+                        time_step=system.time_step_summary(), interface_gap=gap_end,
+                        memory_estimate=memory,
                         broken_bonds=int(system.broken_bonds) if fracture else None,
                         first_break_step=(int(broken[0, 0]) if fracture and len(broken) else None))

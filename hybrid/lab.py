@@ -24,7 +24,6 @@ import numpy as np
 from mca.errors import InputError
 from mca.materials import Material
 from mca.packings import get_packing
-from mca.system import Body, System
 
 TESTS = ("uniaxial-strain", "uniaxial-stress", "simple-shear", "hydrostatic")
 
@@ -122,6 +121,7 @@ def run_test(test: str, material: Material, packing: str = "sc", rotation: str =
         # a bar three times as long as wide: the grips' end effect (Saint-Venant) decays
         # over about one width, the middle third is measured
         hi[0] = 3 * edge
+    from mca.system import Body, System   # numba loads here, not when the CLI parses options
     system = System([Body("specimen", (lo, hi), material, packing, d)], rotation=rotation)
     X = system.positions.copy()
     lo, hi = X.min(axis=0), X.max(axis=0)

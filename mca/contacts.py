@@ -63,6 +63,7 @@ class ContactList:
         if np.any(~(self.size > 0)):
             raise InputError("size: automaton sizes must be positive lengths in metres")
         self.skin = float(skin)
+        self.strain_margin = float(strain_margin)
         self.cutoff = self.size / 2 * (1.0 + strain_margin) + self.skin / 2
         self.nbr = self._table(nbr)
         self.group = (np.zeros(self.n, np.int32) if group is None
@@ -134,6 +135,15 @@ class ContactList:
             self.members = np.ascontiguousarray(members, dtype=np.int32)
         if exclude_same_group is not None:
             self.exclude_same_group = bool(exclude_same_group)
+        self.invalidate()
+
+    def set_strain_margin(self, strain_margin: float) -> None:
+        """Cover free-surface strains up to ``strain_margin`` (−) from the next build on (the
+        cutoff grows with it); the next :meth:`update` rebuilds."""
+        if not strain_margin >= 0:
+            raise InputError(f"strain_margin: must be ≥ 0, got {strain_margin!r}")
+        self.strain_margin = float(strain_margin)
+        self.cutoff = self.size / 2 * (1.0 + self.strain_margin) + self.skin / 2
         self.invalidate()
 
     def invalidate(self) -> None:

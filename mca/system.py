@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import diagnostics
+from . import diagnostics, limits
 from .errors import InputError, NumericalError
 from .kernels import kinds as KC
 from .kernels.step import make_kernels
@@ -79,6 +79,10 @@ class System:
         if not bodies:
             raise InputError("bodies: at least one body is needed")
         self.bodies = list(bodies)
+        # refused before anything is allocated: bodies too large for the memory, closing
+        # speeds outside the elastic model's range (mca/limits.py)
+        self.memory_estimate = limits.check_system_memory(self.bodies)
+        self._check_speeds(contact)
         self._options = dict(rotation=rotation, shear=shear, bending=bending, parallel=parallel,
                              central_only=central_only, contact=contact)
         pos, body_id, packings = [], [], []
@@ -146,12 +150,25 @@ class System:
         self._history_current = True  # the pair history is at t_n, not t_{n-1}
         self._dt = None
         self._dt_limit = None
+        self._dt_requested = None        # set_dt's step; advance may run below it (kinematic)
+        self.dt_log = []                 # [(step, dt_old, dt_new, v_max, reason)] changes
+        self.contact_redos = 0           # chunks redone after outrunning the contact list
+        self.kinematic_steps = 0         # steps run below set_dt's step (kinematic limit)
+        self._redo_dt_cap = None
         # wall times (s): construction, stepping, contact detection (list builds and the
         # skin/travel checks between chunks; part of compile+run)
         self.wall = {"build": time.perf_counter() - t0, "compile+run": 0.0,
                      "contact_detection": 0.0}
 
     # ------------------------------------------------------------------ construction
+    def _check_speeds(self, contact) -> None:
+        """Refuse initial closing speeds of bodies that can touch outside the model's range
+        (mca/limits.py); bodies of one linked group, or with contacts off, cannot touch."""
+        if contact is False:
+            return
+        group = [b.group if b.group is not None else ("body", k) for k, b in enumerate(self.bodies)]
+        limits.check_body_speeds(self.bodies, lambda a, b: group[a] != group[b])
+
     def _kind_table(self) -> np.ndarray:
         nk = len(self.bodies)
         ktab = np.zeros((nk, KC.NCOL + nk * KC.NP))
@@ -408,6 +425,7 @@ class System:
             raise InputError(f"dt: requested time step {dt:.6g} s exceeds the stable limit; "
                              f"the largest stable step is {limit:.6g} s")
         self._dt = float(dt)
+        self._dt_requested = float(dt)
 
     # ------------------------------------------------------------------ stepping
     def _args(self, k=None):
@@ -570,22 +588,29 @@ class System:
         return 1
 
     MAX_CONTACT_CHUNK = 200   # steps between skin checks even when nothing moves fast
+    MAX_CONTACT_REDOS = 12    # consecutive redos of one chunk before the run is stopped
 
     def advance(self, n_steps: int, check: bool = True) -> None:
-        """Advance ``n_steps`` steps of ``dt`` inside compiled code; checks for NaN after.
+        """Advance ``n_steps`` steps inside compiled code; checks for NaN after.
 
         With contacts the steps run in chunks that the Verlet skin allows (the contact list
-        is rebuilt between chunks, its history carried). With fracture (a material has a
-        strength) the chunks also end every FRACTURE_EVERY steps (counted from step 0), where
-        the bonds over the criterion are broken (see :meth:`_break_bonds`).
+        is rebuilt between chunks, its history carried), each step no longer than the
+        kinematic limit of the members' speed (:meth:`kinematic_dt`, min'ed with the step of
+        :meth:`set_dt`; the step changes only between chunks). A chunk after which a member
+        had outrun the list (moved more than skin/2, or a free-surface strain beyond the
+        list's strain margin) is redone from the state saved before it, with a fresh list and
+        a shorter chunk (or step); when that cannot hold, NumericalError. With fracture (a
+        material has a strength) the chunks also end every FRACTURE_EVERY steps (counted from
+        step 0), where the bonds over the criterion are broken (see :meth:`_break_bonds`).
         """
         if n_steps <= 0:
             return
-        dt = self.dt
+        self.dt                               # refuses a run without a time step
         k, args = self._args()
         t0 = time.perf_counter()
-        done = 0
+        done, elapsed, cap, redos = 0, 0.0, None, 0
         cl = self.contacts if k.contact else None
+        self._redo_dt_cap = None
         while done < n_steps:
             chunk = 1 if self._monitors else n_steps - done
             extra = {}
@@ -594,14 +619,16 @@ class System:
                 chunk = min(chunk, self.FRACTURE_EVERY - now % self.FRACTURE_EVERY)
             if cl is not None:
                 tc = time.perf_counter()
-                chunk = self._contact_chunk(cl, chunk, now)
+                self._kinematic_update(cl, now)
+                chunk = self._contact_chunk(cl, chunk if cap is None else min(chunk, cap), now)
+                saved = self._chunk_state(cl)
                 self.wall["contact_detection"] += time.perf_counter() - tc
                 contact, hist = self._contact_args(cl)
                 extra = dict(contact=contact, contact_hist=hist)
-            if done > 0:                   # buffers swapped, pairs may have changed
-                k, args = self._args(k)
-            # a history set at t_n (start, stop(), restore of such a state) is not advanced
-            # over the interval before it
+            k, args = self._args(k)            # buffers swapped, pairs may have changed
+            dt = self._dt
+            # a history set at t_n (start, stop(), restore of such a state, a change of the
+            # step) is not advanced over the interval before it
             first = 0.0 if self._history_current else dt
             odd = k.run_steps(int(chunk), dt, first, *args, **extra)
             self._history_current = False
@@ -612,22 +639,174 @@ class System:
                 self._h.reverse()
                 if cl is not None:
                     cl.history_all[:] = self._contact_h1
+            if cl is not None:
+                tc = time.perf_counter()
+                outran = self._outran(cl)
+                if outran is not None:
+                    redos += 1
+                    cap = self._redo(cl, saved, chunk, now, redos, outran)
+                    self.wall["contact_detection"] += time.perf_counter() - tc
+                    continue
+                cap, redos = None, 0
+                self.wall["contact_detection"] += time.perf_counter() - tc
             done += chunk
             self._force_step = self.step_count + done
+            if self._kinematic_governs():
+                self.kinematic_steps += chunk
             if self._monitors:             # the step's force is F(x^n), at t_n
-                self._record_monitors(self.t + (done - 1) * dt)
-            if cl is not None and cl.remaining_travel(self._x[0]) < 0:
-                # a member moved more than skin/2 within the chunk: a pair may have entered
-                # contact unlisted (its force then starts late); counted, should stay 0
-                self.contact_skin_overruns += 1
+                self._record_monitors(self.t + elapsed + (chunk - 1) * dt)
+            elapsed += chunk * dt
             now = self.step_count + done
             if self._fracture is not None and now % self.FRACTURE_EVERY == 0:
-                self._break_bonds(now, self.t + done * dt)
+                self._break_bonds(now, self.t + elapsed)
         self.wall["compile+run"] += time.perf_counter() - t0
-        self.t += n_steps * dt
+        self.t += elapsed
         self.step_count += n_steps
         if check:
             self.check_finite()
+
+    # ------------------------------------------------------------------ kinematic limit
+    def kinematic_dt(self) -> float:
+        """Kinematic step limit (s): the largest step with which no contact member (free-
+        surface automaton) moves more than limits.KINEMATIC_FRACTION of the contact list's
+        skin/2 per step at its current speed; inf without contacts or at rest. The laws of
+        linked pairs see only relative motion, so a body in free flight without possible
+        contacts has no kinematic limit. Composes with the elastic step: the step in use is
+        min(set_dt's step, this)."""
+        cl = self.contacts
+        if cl is None:
+            return float("inf")
+        return limits.kinematic_dt(self._member_speed(cl)[0], cl.skin / 2.0)
+
+    def _member_speed(self, cl):
+        """(largest member speed |v^{n−1/2}| (m/s), its automaton index)."""
+        members = cl.members
+        if len(members) == 0:
+            return 0.0, -1
+        v = self._v[0][members]
+        s2 = (v * v).sum(axis=1)
+        i = int(np.argmax(s2))
+        return float(np.sqrt(s2[i])), int(members[i])
+
+    def _kinematic_governs(self) -> bool:
+        return self._dt_requested is not None and self._dt < self._dt_requested
+
+    KINEMATIC_HEADROOM = 0.8   # a new step is this fraction of the limit (no change per chunk)
+
+    def _kinematic_update(self, cl, now: int) -> None:
+        """Lower the step below the kinematic limit when the members outgrew it; raise it
+        back (up to set_dt's step) when the limit is more than twice the step."""
+        v_max, _ = self._member_speed(cl)
+        limit = limits.kinematic_dt(v_max, cl.skin / 2.0)
+        ceiling = self._dt_requested if self._dt_requested is not None else self._dt
+        if self._redo_dt_cap is not None:
+            ceiling = min(ceiling, self._redo_dt_cap)
+        target = min(ceiling, self.KINEMATIC_HEADROOM * limit)
+        if self._dt > limit or (self._dt < ceiling and self._dt < 0.5 * limit):
+            self._change_dt(target, now, v_max, "kinematic")
+
+    def _change_dt(self, dt_new: float, now: int, v_max: float, reason: str) -> None:
+        """Continue leapfrog with step ``dt_new`` from the current state: the pair history is
+        committed to t_n (as :meth:`stop` does) and the stored half-step velocities are
+        shifted so that the next kick is (dt_old + dt_new)/2 · a^n — the variable-step
+        leapfrog; v^n = v^{n−1/2} + dt/2 a^n stays what it was."""
+        dt_old = self._dt
+        if dt_new == dt_old:
+            return
+        snap = diagnostics.evaluate(self)
+        self._h[0][:] = snap.history
+        if snap.contact_history is not None:
+            self.contacts.history[:] = snap.contact_history
+        self._history_current = True
+        c = 0.5 * (dt_old - dt_new)
+        free = 1.0
+        if self.bc_mask.shape[0] == self.n:
+            free = 1.0 - self.bc_mask
+        dv = c * snap.force * self.ktab[self.kind, KC.INV_MASS][:, None]
+        self._v[0] += dv * (free[:, :3] if np.ndim(free) else free)
+        if self.physics().kernel.rotation == "explicit":
+            dw = c * snap.torque * self.ktab[self.kind, KC.INV_INERTIA][:, None]
+            self._w[0] += dw * (free[:, 3:] if np.ndim(free) else free)
+        self._dt = float(dt_new)
+        self.dt_log.append((int(now), float(dt_old), float(dt_new), float(v_max), reason))
+
+    def time_step_summary(self) -> dict:
+        """Which limit governs the step, for the run summary: the elastic stable step (s),
+        the step set_dt asked for, the step in use and the smallest used (s), the kinematic
+        limit now, the number of steps run below set_dt's step, changes and redos."""
+        used = [self._dt] + [row[2] for row in self.dt_log]
+        kin = self.kinematic_dt()
+        governing = "kinematic" if (self.kinematic_steps > 0 or kin < (self._dt_requested or 0)) \
+            else "elastic"
+        return {"governing": governing, "elastic_stable_dt": self._dt_limit,
+                "requested_dt": self._dt_requested, "dt": self._dt, "dt_min": min(used),
+                "kinematic_dt_now": kin, "kinematic_fraction_of_half_skin": limits.KINEMATIC_FRACTION,
+                "kinematic_steps": self.kinematic_steps, "dt_changes": len(self.dt_log),
+                "contact_redos": self.contact_redos,
+                "contact_strain_margin": None if self._contacts is None else self._contacts.strain_margin}
+
+    # ------------------------------------------------------------------ skin overruns
+    def _chunk_state(self, cl) -> tuple:
+        """Copies of what a chunk changes (state, history, dissipation, contact history)."""
+        return (self._x[0].copy(), self._v[0].copy(), self._w[0].copy(), self._h[0].copy(),
+                self.diss.copy(), cl.history_all.copy(), self._history_current, self._dt)
+
+    def _outran(self, cl):
+        """None when the list stayed sound over the last chunk, else (reason, automaton,
+        its displacement since the build (m), free-surface strain)."""
+        travel = cl.remaining_travel(self._x[0])
+        members = cl.members
+        strain = 0.0
+        if len(members):
+            q_free = self._contact_scratch[0][members]
+            a = self.ktab[self.kind[members], KC.A]
+            s = q_free / a - 1.0
+            j = int(np.argmax(s))
+            strain = float(s[j])
+            if strain > cl.strain_margin:
+                return ("strain", int(members[j]), None, strain)
+        if travel < 0:
+            disp = self._x[0][members] - cl.pos_at_build[members]
+            j = int(np.argmax((disp * disp).sum(axis=1)))
+            return ("skin", int(members[j]), float(np.linalg.norm(disp[j])), strain)
+        return None
+
+    def _redo(self, cl, saved, chunk: int, now: int, redos: int, outran) -> int:
+        """Restore the state saved before the chunk that outran the list, rebuild the list
+        there and return the cap of the retried chunk (half the chunk; at one step the step
+        is halved). A strain beyond the list's margin widens the margin instead. Raises
+        NumericalError after MAX_CONTACT_REDOS consecutive redos."""
+        reason, i, moved, strain = outran
+        self.contact_skin_overruns += 1
+        speed = float(np.linalg.norm(self._v[0][i]))
+        if redos > self.MAX_CONTACT_REDOS:
+            what = (f"moved {moved:.3g} m (> skin/2 = {cl.skin / 2:.3g} m)" if reason == "skin"
+                    else f"reached a free-surface strain {strain:.3g} (> {cl.strain_margin:.3g})")
+            raise NumericalError(
+                f"contact list outrun at step {now} (t={self.t:.6g} s) after {redos - 1} redos: "
+                f"automaton #{i} of body {self.bodies[self.kind[i]].name!r} at speed "
+                f"{speed:.4g} m/s {what} within one step of {self._dt:.3g} s; likely cause: a "
+                f"speed or load outside the model's range")
+        x, v, w, h, diss, c_hist, current, dt = saved
+        self._x[0][:] = x
+        self._v[0][:] = v
+        self._w[0][:] = w
+        self._h[0][:] = h
+        self.diss[:] = diss
+        cl.history_all = c_hist
+        self._history_current = current
+        self._dt = dt
+        self._force_step = -1
+        self.contact_redos += 1
+        if reason == "strain":
+            cl.set_strain_margin(1.5 * strain)
+        cap = max(1, chunk // 2)
+        if reason == "skin" and chunk == 1:
+            self._redo_dt_cap = 0.5 * dt
+            self._change_dt(0.5 * dt, now, speed, "redo")
+        cl.build(self._x[0])
+        self._contact_h1 = None
+        return cap
 
     def check_finite(self) -> None:
         """Raise NumericalError naming the step, the automaton and the likely cause."""
@@ -693,7 +872,9 @@ class System:
                 "dissipated": self.diss.copy(), "bc_mask": self.bc_mask.copy(),
                 "bc_vel": self.bc_vel.copy(), "f_ext": self.f_ext.copy(),
                 "damping": self.damping, "damping_compiled": self._damping_compiled, "t": self.t, "step": self.step_count,
-                "dt": self._dt if self._dt is not None else np.nan, "n": self.n, "n_pairs": self.n_pairs,
+                "dt": self._dt if self._dt is not None else np.nan,
+                "dt_requested": self._dt_requested if self._dt_requested is not None else np.nan,
+                "n": self.n, "n_pairs": self.n_pairs,
                 "history_current": self._history_current, **self._contact_checkpoint(),
                 **self._fracture_checkpoint()}
 
@@ -748,6 +929,8 @@ class System:
         self._history_current = bool(state["history_current"])
         dt = float(state["dt"])
         self._dt = None if np.isnan(dt) else dt
+        dt_req = float(state.get("dt_requested", dt))
+        self._dt_requested = None if np.isnan(dt_req) else dt_req
         self._force_step = -1
         cl = self.contacts
         if cl is not None:

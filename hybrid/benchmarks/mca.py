@@ -26,17 +26,36 @@ def add_arguments(p) -> None:
     p.add_argument("--json", action="store_true")
 
 
+def _cube_region(packing: str, n: int, d: float = 1e-3):
+    """The box (lo, hi) (m) of about ``n`` automata of size ``d``."""
+    per_volume = {"sc": 1.0, "fcc": np.sqrt(2.0), "hcp": np.sqrt(2.0)}[packing]  # automata per d³
+    edge = (n / per_volume) ** (1.0 / 3.0) * d
+    return (0, 0, 0), (edge, edge, edge)
+
+
+def check_size(packing: str, n: int) -> dict:
+    """Refuse (InputError, exit 2) a cube of ``n`` automata that cannot fit in memory before
+    anything is built; returns the estimate (automata, need/available bytes)."""
+    from mca.errors import InputError
+    from mca.limits import check_block_memory
+    from mca.packings import get_packing
+    if n < 1:
+        raise InputError(f"--automata: must be >= 1, got {n}")
+    return check_block_memory(_cube_region(packing, n), get_packing(packing), 1e-3, "--automata")
+
+
 def _cube(packing: str, n: int, rotation: str, central_only: bool):
     from mca.materials import STEEL
     from mca.system import Body, System
     d = 1e-3
-    per_volume = {"sc": 1.0, "fcc": np.sqrt(2.0), "hcp": np.sqrt(2.0)}[packing]  # automata per d³
-    edge = (n / per_volume) ** (1.0 / 3.0) * d
+    (lo, hi) = _cube_region(packing, n, d)
+    edge = hi[0]
     return System([Body("cube", ((0, 0, 0), (edge, edge, edge)), STEEL, packing, d)],
                   rotation=rotation, central_only=central_only)
 
 
 def run(args) -> int:
+    memory = check_size(args.packing, args.automata)   # refused before numba loads
     import numba
     if args.threads:
         numba.set_num_threads(args.threads)
@@ -62,7 +81,7 @@ def run(args) -> int:
            "automaton_steps_per_s": s.n * args.steps / wall,
            "ns_per_automaton_step": wall / (s.n * args.steps) * 1e9,
            "split_fraction": split, "split_ns_per_automaton": split_ns, "sweep": sweep,
-           "build_s": build, "compile_or_load_s": warm,
+           "build_s": build, "compile_or_load_s": warm, "memory_estimate": memory,
            "effects": {k: v["on"] for k, v in s.physics().as_dict()["effects"].items()}}
     if args.json:
         print(json.dumps(out))

@@ -93,6 +93,8 @@ def build_body(args, mesh_size: float, comm=None):
     size = parse_floats(args.size, "size", len(fields))
     if not mesh_size > 0.0:
         raise InputError(f"mesh-size: must be positive, got {mesh_size:g}")
+    from hybrid.commands import _fem_size   # refuses a mesh that cannot fit in memory
+    _fem_size.check(args.shape, size, mesh_size, getattr(args, "degree", 2))
     if args.shape == "box":
         return build_mesh("box", comm, size=size, h=mesh_size)
     if args.shape == "cylinder":

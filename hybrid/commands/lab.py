@@ -52,11 +52,12 @@ def run(args) -> int:
         if args.speed is None:
             args.speed = 100.0
         return _run_impact(args, material)
+    memory = _check_size(args)
     result = run_test(args.test, material, packing=args.packing, rotation=args.rotation,
                       size=args.size, strain=args.strain, d=args.d,
                       dt_factor=0.5 if args.dt_factor is None else args.dt_factor)
     if args.json:
-        print(json.dumps(result.as_dict()))
+        print(json.dumps(dict(result.as_dict(), memory_estimate=memory)))
         return 0
     print(_describe_physics(result.physics))
     print(f"lab {result.test}: packing {result.packing}, rotation {result.rotation}, "
@@ -68,7 +69,23 @@ def run(args) -> int:
     return 0
 
 
+def _check_size(args) -> dict:
+    """Refuse (InputError, exit 2) a specimen of ``--size``³ automata that cannot fit in memory,
+    before anything is built; returns the estimate (automata, need/available bytes)."""
+    from mca.limits import check_block_memory
+    from mca.packings import get_packing
+    edge = args.size * args.d
+    return check_block_memory(((0.0, 0.0, 0.0), (edge, edge, edge)), get_packing(args.packing),
+                              args.d, "--size", blocks=2 if args.test == "impact" else 1)
+
+
 def _run_impact(args, material) -> int:
+    from mca.limits import check_impact_speed
+    if not args.speed > 0:
+        from mca.errors import InputError
+        raise InputError(f"--speed: closing speed must be > 0 m/s, got {args.speed}")
+    check_impact_speed(args.speed, material, key="--speed")   # refused before numba loads
+    _check_size(args)
     from hybrid.impact import run_impact
     r = run_impact(args.speed, material, packing=args.packing, size=args.size, d=args.d,
                    dt_factor=0.25 if args.dt_factor is None else args.dt_factor,
@@ -82,7 +99,12 @@ def _run_impact(args, material) -> int:
     print(f"  total energy / initial: peak {r.peak_total_rel:.6f}, final {r.final_total_rel:.6f}")
     print(f"  momentum error (of one block's |p|): {r.momentum_error:.2e}")
     print(f"  rebound ratio {r.rebound_ratio:.3f}, separated: {r.separated}, "
-          f"contact list builds {r.contact['builds']}")
+          f"interface gap {r.interface_gap:.3g} m, contact list builds {r.contact['builds']}, "
+          f"chunks redone after outrunning the list {r.contact['redos']}")
+    ts = r.time_step
+    print(f"  time step governed by the {ts['governing']} limit: elastic {ts['requested_dt']:.3g} s "
+          f"(stable {ts['elastic_stable_dt']:.3g} s), smallest used {ts['dt_min']:.3g} s, "
+          f"{ts['kinematic_steps']} of {r.steps} steps below the elastic step")
     if r.broken_bonds is not None:
         first = "" if r.first_break_step is None else f", first at step {r.first_break_step}"
         print(f"  broken bonds: {r.broken_bonds}{first}; fracture energy / initial "

@@ -73,6 +73,8 @@ def solve_modal(args, mesh_size: float, comm=None, output_stem: str | None = Non
 
 
 def run(args) -> int:
+    from hybrid.commands._fem_size import check_args
+    check_args(args, args.mesh_size)     # an oversized mesh is refused before MPI starts
     from mpi4py import MPI
 
     comm = MPI.COMM_WORLD
