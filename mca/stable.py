@@ -7,10 +7,13 @@ the rotational rows and columns, i.e. on the similar matrix W⁻¹AW):
 
     λ_max ≤ max over scalar rows r of Σ_c |A_rc| w_c / w_r,
 
-each row *assembled exactly* (the blocks of every automaton it couples to are summed
-before their absolute values are taken, so the cancellations inside a star count) from
-the stiffness of the laws of design/mca-model.md as the step implements them
-(kernels/sweep.py, kernels/contact_pass.py):
+each row assembled from the stiffness of the laws of design/mca-model.md as the step
+implements them (kernels/sweep.py, kernels/contact_pass.py): the 6×6 blocks of the
+automaton itself, its linked neighbours and its contacts are summed exactly before their
+absolute values are taken (so the cancellations inside a star count); the many-body
+law's couplings two hops away are bounded term by term (triangle inequality, from a
+per-automaton sum; exact two-hop blocks, kept for averaged rotation, cost 3x more). The
+laws:
 
 * central many-body law — the force is −∂U/∂x of U = Σ_i U_i,
   U_i = g_i Σ_j e_ij² + C_i s_i², e_ij = β_ij n_ij·(u_j − u_i) (the geometric-split strain,
@@ -34,7 +37,9 @@ its automata's mean strains (one step per contact episode) and the second-order 
 the stored tangential stress in the torques (both O(|τ|/G) or O(σ/G)).
 
 How loose it is (measured against the dense eigenvalue of the finite-difference operator,
-tests/mca/test_stable_step.py): see that file's module docstring.
+tests/mca/test_stable_step.py): bound/λ_max 1.28–1.54 for SC (dt 0.81–0.88 of the
+limit, contacts and two materials included), 1.84–2.17 for FCC/HCP (dt 0.68–0.74), 2.9–3.8
+with averaged rotation (dt 0.51–0.59). Cost: one pass, ~3 step-times at 10⁵ automata.
 """
 from __future__ import annotations
 
@@ -61,8 +66,8 @@ class StableBound:
         lam: upper bound on λ_max(M⁻¹K), 1/s².
         weight: the rotational row/column weight w that minimised it (1 without rotation).
         seconds: wall time of the assembly, s.
-        rows: (n, 4) per automaton the four row maxima [trans rows: trans columns, rot
-            columns; rot rows: trans columns, rot columns], 1/s² (for incremental use).
+        rows: (n, 12) per automaton and scalar row (3 translational, then 3 rotational)
+            the sums of |A| over translational and over rotational columns, 1/s².
     """
 
     lam: float
@@ -74,7 +79,7 @@ class StableBound:
 # --------------------------------------------------------------------------- pass A
 @numba.njit(**_PAR)
 def _star_pass(pos, nbr, nbr_pair, n_nbr, kind, ktab, shift, periodic, averaged,
-               xi_bar, coef_c, w_sum, ginv):
+               xi_bar, coef_c, w_sum, ginv, far_sum):
     """Per automaton i: mean strain ξ̄_i (−), the many-body coefficient 2C_i (J), the
     vector Σ_j β_ij n_ij (1/m) and, for averaged rotation, I_g⁻¹ (packed xx yy zz xy xz yz,
     1/m²)."""
@@ -82,6 +87,7 @@ def _star_pass(pos, nbr, nbr_pair, n_nbr, kind, ktab, shift, periodic, averaged,
         ki = kind[i]
         m = n_nbr[i]
         s = 0.0
+        fs = 0.0
         wx = 0.0
         wy = 0.0
         wz = 0.0
@@ -99,6 +105,7 @@ def _star_pass(pos, nbr, nbr_pair, n_nbr, kind, ktab, shift, periodic, averaged,
             r = sqrt(dx * dx + dy * dy + dz * dz)
             s += ktab[ki, col + KC.P_XI_ALPHA] + ktab[ki, col + KC.P_XI_BETA] * r
             beta = ktab[ki, col + KC.P_XI_BETA] / r
+            fs += beta * (abs(dx) + abs(dy) + abs(dz)) * sqrt(ktab[kind[j], KC.INV_MASS])
             wx += beta * dx
             wy += beta * dy
             wz += beta * dz
@@ -115,6 +122,7 @@ def _star_pass(pos, nbr, nbr_pair, n_nbr, kind, ktab, shift, periodic, averaged,
         xi_bar[i] = s / n_prime
         g = ktab[ki, KC.OMEGA0] * ktab[ki, KC.DIM] * ktab[ki, KC.G] / N
         coef_c[i] = 2.0 * g * b / n_prime
+        far_sum[i] = fs
         w_sum[i, 0] = wx
         w_sum[i, 1] = wy
         w_sum[i, 2] = wz
@@ -156,11 +164,18 @@ def _slot(k, marker, ids, blk, cnt):
 @numba.njit(**JIT_FLAGS)
 def _add_outer(blk, s, r0, c0, coef, ux, uy, uz, vx, vy, vz):
     """blk[s, r0:r0+3, c0:c0+3] += coef u vᵀ."""
-    u = (ux, uy, uz)
-    v = (vx, vy, vz)
-    for a in range(3):
-        for c in range(3):
-            blk[s, r0 + a, c0 + c] += coef * u[a] * v[c]
+    ux *= coef
+    uy *= coef
+    uz *= coef
+    blk[s, r0, c0] += ux * vx
+    blk[s, r0, c0 + 1] += ux * vy
+    blk[s, r0, c0 + 2] += ux * vz
+    blk[s, r0 + 1, c0] += uy * vx
+    blk[s, r0 + 1, c0 + 1] += uy * vy
+    blk[s, r0 + 1, c0 + 2] += uy * vz
+    blk[s, r0 + 2, c0] += uz * vx
+    blk[s, r0 + 2, c0 + 1] += uz * vy
+    blk[s, r0 + 2, c0 + 2] += uz * vz
 
 
 @numba.njit(**JIT_FLAGS)
@@ -185,23 +200,6 @@ def _cross(nx, ny, nz, X):
 
 
 @numba.njit(**JIT_FLAGS)
-def _slip_blocks(nx, ny, nz, q_a, q_b, L):
-    """Slip map s = P_t(u_b − u_a) + n × (q_a θ_a + q_b θ_b): L[0..3] = blocks on
-    u_a, u_b, θ_a, θ_b (3×3 each)."""
-    for a in range(3):
-        for c in range(3):
-            p = (1.0 if a == c else 0.0) - (nx, ny, nz)[a] * (nx, ny, nz)[c]
-            L[0, a, c] = -p
-            L[1, a, c] = p
-    _cross(nx, ny, nz, L[2])
-    _cross(nx, ny, nz, L[3])
-    for a in range(3):
-        for c in range(3):
-            L[2, a, c] *= q_a
-            L[3, a, c] *= q_b
-
-
-@numba.njit(**JIT_FLAGS)
 def _add_LtL(blk, s, r0, c0, coef, La, Lb):
     """blk[s, r0:, c0:] += coef La^T Lb (3×3 blocks)."""
     for a in range(3):
@@ -223,6 +221,60 @@ def _theta_block(ginv, a, dx, dy, dz, sign, out):
             out[r, c] = sign * (g[r][0] * X[0][c] + g[r][1] * X[1][c] + g[r][2] * X[2][c])
 
 
+@numba.njit(**JIT_FLAGS)
+def _add_slip(bl, si, sj, kt, nx, ny, nz, q_i, q_j, rot):
+    """Row blocks of i for k_t LᵀL, L the slip map of pair (i, j): with P = 1 − n nᵀ and
+    X = [n×] (XᵀX = P, PX = X, Xᵀ = −X) the products are closed-form:
+    u-rows (P, −P | −q_i X, −q_j X), θ-rows (q_i X, −q_i X | q_i² P, q_i q_j P)."""
+    P00 = 1.0 - nx * nx
+    P11 = 1.0 - ny * ny
+    P22 = 1.0 - nz * nz
+    P01 = -nx * ny
+    P02 = -nx * nz
+    P12 = -ny * nz
+    for c in range(2):
+        s_ = si if c == 0 else sj
+        f = kt if c == 0 else -kt
+        bl[s_, 0, 0] += f * P00
+        bl[s_, 1, 1] += f * P11
+        bl[s_, 2, 2] += f * P22
+        bl[s_, 0, 1] += f * P01
+        bl[s_, 1, 0] += f * P01
+        bl[s_, 0, 2] += f * P02
+        bl[s_, 2, 0] += f * P02
+        bl[s_, 1, 2] += f * P12
+        bl[s_, 2, 1] += f * P12
+    if not rot:
+        return
+    for c in range(4):
+        if c == 0:      # u-rows, θ_i columns: −q_i X
+            s_, r0, c0, f = si, 0, 3, -q_i * kt
+        elif c == 1:    # u-rows, θ_j columns: −q_j X
+            s_, r0, c0, f = sj, 0, 3, -q_j * kt
+        elif c == 2:    # θ-rows, u_i columns: q_i X
+            s_, r0, c0, f = si, 3, 0, q_i * kt
+        else:           # θ-rows, u_j columns: −q_i X
+            s_, r0, c0, f = sj, 3, 0, -q_i * kt
+        bl[s_, r0, c0 + 1] -= f * nz
+        bl[s_, r0, c0 + 2] += f * ny
+        bl[s_, r0 + 1, c0] += f * nz
+        bl[s_, r0 + 1, c0 + 2] -= f * nx
+        bl[s_, r0 + 2, c0] -= f * ny
+        bl[s_, r0 + 2, c0 + 1] += f * nx
+    for c in range(2):
+        s_ = si if c == 0 else sj
+        f = kt * q_i * (q_i if c == 0 else q_j)
+        bl[s_, 3, 3] += f * P00
+        bl[s_, 4, 4] += f * P11
+        bl[s_, 5, 5] += f * P22
+        bl[s_, 3, 4] += f * P01
+        bl[s_, 4, 3] += f * P01
+        bl[s_, 3, 5] += f * P02
+        bl[s_, 5, 3] += f * P02
+        bl[s_, 4, 5] += f * P12
+        bl[s_, 5, 4] += f * P12
+
+
 # --------------------------------------------------------------------------- pass B
 def _build_rows(SHEAR, EXPLICIT, AVERAGED, BENDING, CONTACT):
     """The row pass for one set of active laws (closure constants)."""
@@ -230,12 +282,13 @@ def _build_rows(SHEAR, EXPLICIT, AVERAGED, BENDING, CONTACT):
 
     @numba.njit(**_PAR)
     def rows_pass(pos, nbr, nbr_pair, n_nbr, kind, ktab, shift, periodic, hist, pair_i,
-                  xi_bar, coef_c, w_sum, ginv, kappa, c_ptr, c_idx, c_pair, c_hist, mu,
+                  xi_bar, coef_c, w_sum, ginv, far_sum, kappa, c_ptr, c_idx, c_pair, c_hist, mu,
                   marker, ids, blk, Lw, Tw, lo, eps, out):
         """Rows of the mass-scaled stiffness, per thread chunk [lo[t], lo[t+1]).
 
-        out[i] = max over i's translational rows of (Σ trans |A|, Σ rot |A|) and over its
-        rotational rows of (Σ trans |A|, Σ rot |A|); the weight is applied afterwards."""
+        out[i] = for each of i's three translational rows (Σ over translational columns |A|,
+        Σ over rotational columns |A|), then the same for its three rotational rows
+        (1/s²); the weight is applied afterwards."""
         for t in prange(lo.shape[0] - 1):
             mk = marker[t]
             idt = ids[t]
@@ -247,6 +300,21 @@ def _build_rows(SHEAR, EXPLICIT, AVERAGED, BENDING, CONTACT):
                 cnt[0] = 0
                 ki = kind[i]
                 si = _slot(i, mk, idt, bl, cnt)
+                # exact blocks for i, its linked neighbours and contacts; the many-body law's
+                # couplings through a neighbour j to j's neighbours are bounded entry by
+                # entry (triangle inequality) into far0..2, already mass-scaled
+                for k in range(n_nbr[i]):
+                    j = nbr[i, k]
+                    _slot(j, mk, idt, bl, cnt)
+                    if AVERAGED:          # the spin pieces reach two hops: exact there too
+                        for k2 in range(n_nbr[j]):
+                            _slot(nbr[j, k2], mk, idt, bl, cnt)
+                if CONTACT:
+                    for k in range(c_ptr[i], c_ptr[i + 1]):
+                        _slot(c_idx[k], mk, idt, bl, cnt)
+                far0 = 0.0
+                far1 = 0.0
+                far2 = 0.0
                 for k in range(n_nbr[i]):
                     j = nbr[i, k]
                     kj = kind[j]
@@ -277,13 +345,25 @@ def _build_rows(SHEAR, EXPLICIT, AVERAGED, BENDING, CONTACT):
                     cc = coef_c[j] * b_ji
                     _add_outer(bl, sj, 0, 0, cc, nx, ny, nz, w_sum[j, 0], w_sum[j, 1],
                                w_sum[j, 2])
-                    for k2 in range(n_nbr[j]):
-                        l = nbr[j, k2]
-                        ex, ey, ez = bond_vector(pos, j, l, nbr_pair[j, k2], shift, periodic)
-                        rl = sqrt(ex * ex + ey * ey + ez * ez)
-                        bl_ = ktab[kj, KC.PAIR_BASE + kind[l] * KC.NP + KC.P_XI_BETA] / rl
-                        sl = _slot(l, mk, idt, bl, cnt)
-                        _add_outer(bl, sl, 0, 0, -cc * bl_, nx, ny, nz, ex, ey, ez)
+                    if AVERAGED:
+                        # two-hop slots exist (spin pieces): every block exactly
+                        for k2 in range(n_nbr[j]):
+                            l = nbr[j, k2]
+                            ex, ey, ez = bond_vector(pos, j, l, nbr_pair[j, k2], shift, periodic)
+                            rl = sqrt(ex * ex + ey * ey + ez * ez)
+                            bl_ = ktab[kj, KC.PAIR_BASE + kind[l] * KC.NP + KC.P_XI_BETA] / rl
+                            _add_outer(bl, mk[l], 0, 0, -cc * bl_, nx, ny, nz, ex, ey, ez)
+                    else:
+                        # its block on u_i itself (l = i) exactly; on j's other neighbours by
+                        # the triangle inequality from j's precomputed Σ_l β_jl |n_jl|₁ /√m_l
+                        # (3x cheaper than exact blocks; measured 1-10 % looser bound)
+                        _add_outer(bl, si, 0, 0, cc * b_ji, nx, ny, nz, nx, ny, nz)
+                        f = abs(cc) * sqrt(ktab[ki, KC.INV_MASS]) * (
+                            far_sum[j] - b_ji * (abs(nx) + abs(ny) + abs(nz))
+                            * sqrt(ktab[ki, KC.INV_MASS]))
+                        far0 += f * abs(nx)
+                        far1 += f * abs(ny)
+                        far2 += f * abs(nz)
                     # prestress (geometric) stiffness, all directions
                     a_lo = i if i < j else j
                     ka = kind[a_lo]
@@ -307,19 +387,10 @@ def _build_rows(SHEAR, EXPLICIT, AVERAGED, BENDING, CONTACT):
                         q_i = q_a if a_lo == i else r - q_a
                         q_j = r - q_i
                         kt = ktab[ka, pc + KC.P_GSUM] * S / r
-                        _slip_blocks(nx, ny, nz, q_i, q_j, L)
                         if AVERAGED:
                             # |x + y|² ≤ (1+ε)|x|² + (1+1/ε)|y|²: the spin part y is in kappa
                             kt = (1.0 + eps) * kt
-                        _add_LtL(bl, si, 0, 0, kt, L[0], L[0])
-                        _add_LtL(bl, sj, 0, 0, kt, L[0], L[1])
-                        if ROT:
-                            _add_LtL(bl, si, 0, 3, kt, L[0], L[2])
-                            _add_LtL(bl, sj, 0, 3, kt, L[0], L[3])
-                            _add_LtL(bl, si, 3, 0, kt, L[2], L[0])
-                            _add_LtL(bl, sj, 3, 0, kt, L[2], L[1])
-                            _add_LtL(bl, si, 3, 3, kt, L[2], L[2])
-                            _add_LtL(bl, sj, 3, 3, kt, L[2], L[3])
+                        _add_slip(bl, si, sj, kt, nx, ny, nz, q_i, q_j, ROT)
                         if BENDING:
                             kr = ktab[ka, pc + KC.P_KR]
                             for a in range(3):
@@ -393,51 +464,55 @@ def _build_rows(SHEAR, EXPLICIT, AVERAGED, BENDING, CONTACT):
                             q_i = min(max(q_i - sig / c_i, 0.0), r)
                             q_j = r - q_i
                             kt = (ktab[ki, KC.G] + ktab[kj, KC.G]) * S / r + mu[ki, kj] * kn
-                            _slip_blocks(nx, ny, nz, q_i, q_j, L)
                             if AVERAGED:
                                 kt = (1.0 + eps) * kt
-                            _add_LtL(bl, si, 0, 0, kt, L[0], L[0])
-                            _add_LtL(bl, sj, 0, 0, kt, L[0], L[1])
-                            if ROT:
-                                _add_LtL(bl, si, 0, 3, kt, L[0], L[2])
-                                _add_LtL(bl, sj, 0, 3, kt, L[0], L[3])
-                                _add_LtL(bl, si, 3, 0, kt, L[2], L[0])
-                                _add_LtL(bl, sj, 3, 0, kt, L[2], L[1])
-                                _add_LtL(bl, si, 3, 3, kt, L[2], L[2])
-                                _add_LtL(bl, sj, 3, 3, kt, L[2], L[3])
+                            _add_slip(bl, si, sj, kt, nx, ny, nz, q_i, q_j, ROT)
                 # row sums of |A| (mass-scaled), then reset the markers
                 inv_mi = ktab[ki, KC.INV_MASS]
                 inv_ji = ktab[ki, KC.INV_INERTIA]
-                tt = 0.0
-                tr = 0.0
-                rt = 0.0
-                rr = 0.0
-                for a in range(3):
-                    st = 0.0
-                    sr = 0.0
-                    ut = 0.0
-                    ur = 0.0
-                    for s in range(cnt[0]):
-                        kk = kind[idt[s]]
-                        sm = sqrt(inv_mi * ktab[kk, KC.INV_MASS])
-                        for c in range(3):
-                            st += abs(bl[s, a, c]) * sm
-                        if ROT:
-                            smj = sqrt(inv_mi * ktab[kk, KC.INV_INERTIA])
-                            sjm = sqrt(inv_ji * ktab[kk, KC.INV_MASS])
-                            sjj = sqrt(inv_ji * ktab[kk, KC.INV_INERTIA])
-                            for c in range(3):
-                                sr += abs(bl[s, a, 3 + c]) * smj
-                                ut += abs(bl[s, 3 + a, c]) * sjm
-                                ur += abs(bl[s, 3 + a, 3 + c]) * sjj
-                    tt = max(tt, st)
-                    tr = max(tr, sr)
-                    rt = max(rt, ut)
-                    rr = max(rr, ur)
-                out[i, 0] = tt
-                out[i, 1] = tr
-                out[i, 2] = rt
-                out[i, 3] = rr
+                st0 = far0
+                st1 = far1
+                st2 = far2
+                sr0 = 0.0
+                sr1 = 0.0
+                sr2 = 0.0
+                ut0 = 0.0
+                ut1 = 0.0
+                ut2 = 0.0
+                ur0 = 0.0
+                ur1 = 0.0
+                ur2 = 0.0
+                for s in range(cnt[0]):
+                    kk = kind[idt[s]]
+                    sm = sqrt(inv_mi * ktab[kk, KC.INV_MASS])
+                    st0 += (abs(bl[s, 0, 0]) + abs(bl[s, 0, 1]) + abs(bl[s, 0, 2])) * sm
+                    st1 += (abs(bl[s, 1, 0]) + abs(bl[s, 1, 1]) + abs(bl[s, 1, 2])) * sm
+                    st2 += (abs(bl[s, 2, 0]) + abs(bl[s, 2, 1]) + abs(bl[s, 2, 2])) * sm
+                    if ROT:
+                        smj = sqrt(inv_mi * ktab[kk, KC.INV_INERTIA])
+                        sjm = sqrt(inv_ji * ktab[kk, KC.INV_MASS])
+                        sjj = sqrt(inv_ji * ktab[kk, KC.INV_INERTIA])
+                        sr0 += (abs(bl[s, 0, 3]) + abs(bl[s, 0, 4]) + abs(bl[s, 0, 5])) * smj
+                        sr1 += (abs(bl[s, 1, 3]) + abs(bl[s, 1, 4]) + abs(bl[s, 1, 5])) * smj
+                        sr2 += (abs(bl[s, 2, 3]) + abs(bl[s, 2, 4]) + abs(bl[s, 2, 5])) * smj
+                        ut0 += (abs(bl[s, 3, 0]) + abs(bl[s, 3, 1]) + abs(bl[s, 3, 2])) * sjm
+                        ut1 += (abs(bl[s, 4, 0]) + abs(bl[s, 4, 1]) + abs(bl[s, 4, 2])) * sjm
+                        ut2 += (abs(bl[s, 5, 0]) + abs(bl[s, 5, 1]) + abs(bl[s, 5, 2])) * sjm
+                        ur0 += (abs(bl[s, 3, 3]) + abs(bl[s, 3, 4]) + abs(bl[s, 3, 5])) * sjj
+                        ur1 += (abs(bl[s, 4, 3]) + abs(bl[s, 4, 4]) + abs(bl[s, 4, 5])) * sjj
+                        ur2 += (abs(bl[s, 5, 3]) + abs(bl[s, 5, 4]) + abs(bl[s, 5, 5])) * sjj
+                out[i, 0] = st0
+                out[i, 1] = sr0
+                out[i, 2] = st1
+                out[i, 3] = sr1
+                out[i, 4] = st2
+                out[i, 5] = sr2
+                out[i, 6] = ut0
+                out[i, 7] = ur0
+                out[i, 8] = ut1
+                out[i, 9] = ur1
+                out[i, 10] = ut2
+                out[i, 11] = ur2
                 for s in range(cnt[0]):
                     mk[idt[s]] = -1
 
@@ -500,9 +575,11 @@ def _max_rows(rows, w):
     """max over automata of the weighted row bound (1/s²)."""
     best = 0.0
     for i in range(rows.shape[0]):
-        v = max(rows[i, 0] + w * rows[i, 1], rows[i, 2] / w + rows[i, 3])
-        if v > best:
-            best = v
+        for r in range(3):
+            v = max(rows[i, 2 * r] + w * rows[i, 2 * r + 1],
+                    rows[i, 6 + 2 * r] / w + rows[i, 7 + 2 * r])
+            if v > best:
+                best = v
     return best
 
 
@@ -538,8 +615,9 @@ class Workspace:
         self.coef_c = np.zeros(n)
         self.w_sum = np.zeros((n, 3))
         self.ginv = np.zeros((n, 6))
+        self.far_sum = np.zeros(n)
         self.kappa = np.zeros(n)
-        self.rows = np.zeros((n, 4))
+        self.rows = np.zeros((n, 12))
         self.marker = np.full((t, n), -1, np.int64)
         self.resize(width)
         self.L = np.zeros((t, 4, 3, 3))
@@ -573,14 +651,15 @@ def stiffness_bound(system, ws: Workspace | None = None, eps: float = 1.0) -> tu
     if cl is not None:
         cl.update(system.positions)
         c_count_max = int(np.diff(cl.ptr).max()) if cl.count else 0
-    width = 1 + width_nbr + width_nbr * width_nbr + c_count_max + 1
+    width = 1 + width_nbr * (width_nbr + 1 if averaged else 1) + c_count_max + 1
     if ws is None or ws.rows.shape[0] != n or ws.threads != numba.get_num_threads():
         ws = Workspace(n, width)
     ws.resize(width)
     periodic = system.periodic is not None
     pos = system.positions
     _star_pass(pos, system.nbr, system.nbr_pair, system.n_nbr, system.kind, system.ktab,
-               system.shift, periodic, averaged, ws.xi_bar, ws.coef_c, ws.w_sum, ws.ginv)
+               system.shift, periodic, averaged, ws.xi_bar, ws.coef_c, ws.w_sum, ws.ginv,
+               ws.far_sum)
     if averaged:      # without shear the linked pairs have no slip spring (only contacts)
         none = np.zeros(0, np.int32)
         _kappa(n, system.pair_i if shear else none, system.pair_j if shear else none, pos,
@@ -597,7 +676,7 @@ def stiffness_bound(system, ws: Workspace | None = None, eps: float = 1.0) -> tu
     hist = system.history if system.n_pairs else np.zeros((1, 6))
     rows_pass(pos, system.nbr, system.nbr_pair, system.n_nbr, system.kind, system.ktab,
               system.shift, periodic, hist, system.pair_i, ws.xi_bar, ws.coef_c, ws.w_sum,
-              ws.ginv, ws.kappa, c_ptr, c_idx, c_pair, c_hist, system.mu_table, ws.marker,
+              ws.ginv, ws.far_sum, ws.kappa, c_ptr, c_idx, c_pair, c_hist, system.mu_table, ws.marker,
               ws.ids, ws.blk, ws.L, ws.T, ws.lo, eps, ws.rows)
     lam, w = best_weight(ws.rows, explicit)
     return StableBound(lam=lam, weight=w, seconds=time.perf_counter() - t0, rows=ws.rows), ws

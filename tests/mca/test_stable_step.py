@@ -9,15 +9,17 @@ contacts included with their rest lengths of entry frozen as the step keeps them
 largest eigenvalue by a dense symmetric eigensolve (numpy.linalg.eigvalsh).
 
 Measured bound / λ_max (dt / exact limit = ratio^-1/2), d = 1 mm steel unless said:
-  sc 4³ explicit 1.37 (0.855)      sc 5³ none 1.25 (0.895)     sc 4³ averaged 2.89 (0.589)
-  fcc explicit 1.80 (0.746)        fcc none 1.87 (0.731)       fcc averaged 3.81 (0.512)
-  hcp explicit 1.86 (0.733)        (small blocks: fcc/hcp 3 cells per edge)
+  sc 5³ explicit 1.37 (0.855)      sc 5³ none 1.28 (0.883)     sc 5³ averaged 2.88 (0.589)
+  fcc explicit 1.84 (0.737)        fcc none 2.17 (0.679)       fcc averaged 3.81 (0.512)
+  hcp explicit 1.85 (0.736)        (small blocks: fcc 63, hcp 56 automata)
   pressed contact steel/steel 1.40 (0.845), steel/aluminium 1.54 (0.806), two-material
   group 1.47 (0.826), fractured body with pressed crack faces 1.42 (0.839) (all SC explicit)
-The FCC/HCP looseness is Gershgorin's, not the assembly's: the exact Gershgorin row sums of
-the dense reference with the best positive diagonal scaling (the Perron root of |A|) are
-1.44–1.55 λ_max for FCC/HCP, so no Gershgorin-type bound reaches 85 % of the limit there;
-averaged rotation adds a factor ≤ 2 from bounding the spin-coupled slip (Loewner order).
+The FCC/HCP looseness is mostly Gershgorin's: the exact Gershgorin row sums of the dense
+reference with the best positive diagonal scaling (the Perron root of |A|) are 1.44–1.55
+λ_max for FCC/HCP, so no Gershgorin-type bound reaches 85 % of the limit there. The rest
+(FCC none: 1.87 with exact two-hop blocks, 2.17 shipped) is the triangle inequality on the
+many-body law's two-hop couplings, taken for speed (3x cheaper). Averaged rotation adds a
+factor ≤ 2 from bounding the spin-coupled slip (Loewner order).
 """
 import numpy as np
 import pytest
@@ -99,12 +101,12 @@ def _check(system, label, ratio_max):
 
 @pytest.mark.parametrize("packing, n, rotation, ratio_max", [
     ("sc", 4, "explicit", 1.41),     # measured 1.369
-    ("sc", 4, "none", 1.29),         # measured 1.25 (5³)
+    ("sc", 4, "none", 1.33),         # measured 1.283
     ("sc", 4, "averaged", 2.97),     # measured 2.885
-    ("fcc", 3, "explicit", 1.85),    # measured 1.796
-    ("fcc", 3, "none", 1.93),        # measured 1.873 (4 cells)
+    ("fcc", 3, "explicit", 1.90),    # measured 1.840
+    ("fcc", 3, "none", 2.24),        # measured 2.168
     ("fcc", 3, "averaged", 3.92),    # measured 3.809
-    ("hcp", 3, "explicit", 1.92),    # measured 1.860
+    ("hcp", 3, "explicit", 1.91),    # measured 1.847
 ])
 def test_bound_is_above_the_eigenvalue_of_every_packing_and_rotation(packing, n, rotation,
                                                                      ratio_max):
@@ -187,7 +189,7 @@ def test_step_above_the_exact_limit_blows_up_and_the_shipped_step_does_not(packi
                                                                            rng):
     """1.05 × the exact limit 2/√λ_max (dense eigenvalue): the top mode grows by ~1.9 per
     step, 400 steps from noise diverge. At the shipped step (2/√bound) the same run stays
-    bounded: measured energy ratio after 3000 steps 1.25 (sc explicit), 1.20 (fcc none) —
+    bounded: measured energy ratio after 3000 steps 1.25 (sc explicit), 1.17 (fcc none) —
     the synchronised-velocity energy of modes near the limit oscillates about the
     conserved shadow energy; an unstable mode would grow without bound."""
     s = block(packing, 3, rotation=rotation, parallel=False)
