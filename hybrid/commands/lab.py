@@ -10,9 +10,11 @@ def register(sub) -> None:
     from hybrid.lab import TESTS
     p = sub.add_parser("lab", help="virtual material lab: measure effective moduli of an MCA packing",
                        description=__doc__)
-    p.add_argument("test", choices=TESTS + ("impact", "sliding"),
+    p.add_argument("test", choices=TESTS + ("impact", "sliding", "patch"),
                    help="loading case, or impact: two blocks colliding head-on at --speed, or "
-                        "sliding: a block sliding steadily over a flat body at --friction")
+                        "sliding: a block sliding steadily over a flat body at --friction, or "
+                        "patch: the overlap coupling's patch test (a hybrid block under uniform "
+                        "dilation, and at rest)")
     p.add_argument("--packing", default="sc", help="sc, fcc or hcp (default sc)")
     p.add_argument("--material", default="K=170.3e9,G=79.37e9,rho=7800",
                    help="K=..,G=..,rho=.. or E=..,nu=..,rho=.. or vp=..,vs=..,rho=.. (SI; default: the seed's steel)")
@@ -35,6 +37,8 @@ def register(sub) -> None:
     p.add_argument("--output", default=None,
                    help="sliding: write the per-step series (t, friction, normal and drive "
                         "force, interface x) to this CSV file (never overwritten)")
+    p.add_argument("--steps", type=int, default=None,
+                   help="patch: coupled steps after the strain is imposed (default 300)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=run)
 
@@ -48,6 +52,8 @@ def run(args) -> int:
         args.d = 1e-3
     if args.rotation is None:
         args.rotation = "explicit"
+    if args.test == "patch":
+        return _run_patch(args, material)
     if args.test == "impact":
         if args.speed is None:
             args.speed = 100.0
@@ -77,6 +83,24 @@ def _check_size(args) -> dict:
     edge = args.size * args.d
     return check_block_memory(((0.0, 0.0, 0.0), (edge, edge, edge)), get_packing(args.packing),
                               args.d, "--size", blocks=2 if args.test == "impact" else 1)
+
+
+def _run_patch(args, material) -> int:
+    from hybrid.coupling.experiments import patch_test
+    r = patch_test(args.packing, args.rotation, d=args.d, strain=args.strain,
+                   steps=args.steps or 300, material=material)
+    if args.json:
+        print(json.dumps(r))
+        return 0
+    print(f"lab patch: packing {r['packing']}, rotation {r['rotation']}, {r['automata']} "
+          f"automata ({r['free_automata']} free, {r['tied_automata']} tied), {r['fem_cells']} "
+          f"cells, {r['steps']} steps, {r['wall_s']:.1f} s")
+    print(f"  uniform dilation {r['strain']:g}: discrete mean stress vs continuum, worst "
+          f"relative error {r['stress_error']:.3%}")
+    print(f"  largest force on an automaton at the first step / pair force "
+          f"{r['max_spurious_force']:.3g}; largest speed / (c eps) {r['max_speed_over_c_eps']:.3g}")
+    print(f"  at rest: largest speed after {r['steps']} steps {r['at_rest_max_speed']:.3g} m/s")
+    return 0
 
 
 def _run_impact(args, material) -> int:

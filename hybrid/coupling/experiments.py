@@ -55,9 +55,17 @@ def impose_uniform_strain(model, strain: np.ndarray) -> None:
     f.set_state(fs)
 
 
+#: the block of the patch test: zone 6³ d, 4 overlap rows with elements of 2 d, a margin
+#: of 4 rows with elements of 4 d (tests/hybrid/test_coupling_3d.py uses the same)
+PATCH_BLOCK = dict(zone_cells=6, overlap_rows=4, margin_cells=4, h_overlap=2.0, h=4.0)
+
+
 def patch_test(packing: str = "sc", rotation: str = "explicit", d: float = 1e-3, strain: float = 1e-4,
-               steps: int = 1000, material=None, **layout) -> dict:
+               steps: int = 300, material=None, **layout) -> dict:
     """Uniform dilation ε of the whole block held on its outer faces, then ``steps`` steps.
+
+    ``layout``: arguments of ``centred_block`` (default ``PATCH_BLOCK``; element sizes in
+    units of d).
 
     Returns ``stress_error`` (largest relative difference of the discrete region's mean
     stress, over the run, from the continuum's uniform 3Kε), ``max_spurious_force`` (the
@@ -70,7 +78,9 @@ def patch_test(packing: str = "sc", rotation: str = "explicit", d: float = 1e-3,
 
     mat = material or Material(K=210e9 / (3 * (1 - 0.6)), G=210e9 / 2.6, rho=7800.0, name="steel")
     t0 = time.perf_counter()
-    lay = centred_block(d, **layout)
+    geo = dict(PATCH_BLOCK, **layout)
+    geo["h_overlap"], geo["h"] = geo["h_overlap"] * d, geo["h"] * d
+    lay = centred_block(d, **geo)
     rest = build_hybrid(lay, mat, packing, rotation=rotation, conditions=[Fixed(f) for f in FACES])
     rest.advance(steps)
     at_rest = max(float(np.abs(rest.system.half_step_velocities).max()),
@@ -85,7 +95,7 @@ def patch_test(packing: str = "sc", rotation: str = "explicit", d: float = 1e-3,
     spurious = float(np.max(np.linalg.norm(s.half_step_velocities, axis=1) * s.mass) / model.step.dt)
     errors, speeds = [], []
     chunk = max(1, steps // 10)
-    for _ in range(10):
+    for _ in range(steps // chunk):
         model.advance(chunk)
         S = s.stress()[free].mean(axis=0)
         errors.append(float(np.max(np.abs(S - sigma * np.eye(3)))) / sigma)
