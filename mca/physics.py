@@ -28,16 +28,18 @@ class KernelConfig:
     periodic: bool = False
     parallel: bool = True
     contact: bool = False
+    weights: bool = False
     rest_offset: bool = False
 
-    _KEY_WHEN_ON = ("contact", "rest_offset")
+    _OPTIONAL = ("contact", "weights", "rest_offset")
 
     def key(self) -> tuple:
-        """The cache key; ``contact`` and ``rest_offset`` enter only when on, so a
-        configuration without them keeps the key it had before they existed."""
-        fields = [f for f in self.__dataclass_fields__ if f not in self._KEY_WHEN_ON]
+        """The cache key; ``contact``, ``weights`` and ``rest_offset`` enter only when on, so a
+        configuration without them keeps the key (and the compiled step) it had before they
+        existed."""
+        fields = [f for f in self.__dataclass_fields__ if f not in self._OPTIONAL]
         key = tuple(getattr(self, f) for f in fields)
-        return key + tuple(f for f in self._KEY_WHEN_ON if getattr(self, f))
+        return key + tuple(f for f in self._OPTIONAL if getattr(self, f))
 
 
 @dataclass(frozen=True)
@@ -69,7 +71,7 @@ class Physics:
 def derive_physics(materials, *, rotation="explicit", shear=True, bending=None, damping=0.0,
                    damping_compiled=None,
                    constraints=False, external_force=False, periodic=False, parallel=True,
-                   central_only=False, contact=None, contact_bodies=1,
+                   central_only=False, contact=None, contact_bodies=1, weights=False,
                    rest_offset=False) -> Physics:
     """Decide the active effects from the system's contents and the user's choices.
 
@@ -86,6 +88,8 @@ def derive_physics(materials, *, rotation="explicit", shear=True, bending=None, 
         contact: unlinked contacts between bodies: None = decide (on when at least two
             bodies are not one linked group), True/False = forced by the user.
         contact_bodies: how many separately linked bodies (groups) the system has.
+        weights: per-automaton mass and per-pair force weights are set (an overlap
+            coupling's energy weighting, System.set_weights).
         rest_offset: some linked pairs (interface bonds of a group) have a rest length other
             than a_i + a_j.
 
@@ -127,6 +131,8 @@ def derive_physics(materials, *, rotation="explicit", shear=True, bending=None, 
     reasons["constraints"] = (constraints, "automata with prescribed velocity" if constraints else "no driven/fixed automata")
     reasons["external_force"] = (external_force, "applied forces" if external_force else "no applied forces")
     reasons["periodic"] = (periodic, "periodic axes" if periodic else "no periodic axis")
+    reasons["weights"] = (bool(weights), "overlap coupling: mass and pair forces weighted" if weights
+                          else "no overlap weights")
     strong = [m for m in materials if m.strength is not None]
     if contact is None:
         contact_on = contact_bodies >= 2 or bool(strong)
@@ -151,5 +157,5 @@ def derive_physics(materials, *, rotation="explicit", shear=True, bending=None, 
     cfg = KernelConfig(rotation=rotation, shear=shear, bending=bending, viscous_normal=eta_n,
                        viscous_tangential=eta_t, damping=damping_on, constraints=constraints,
                        external_force=external_force, periodic=periodic, parallel=parallel,
-                       contact=contact_on, rest_offset=bool(rest_offset))
+                       contact=contact_on, weights=bool(weights), rest_offset=bool(rest_offset))
     return Physics(cfg, reasons)

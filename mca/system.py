@@ -7,7 +7,14 @@ subset of automata, accepts applied forces and prescribed velocities, and checkp
 
 State at step n: positions x^n, half-step velocities v^{n−1/2} (and ω^{n−1/2}), pair
 history (tangential stress τ, bending/torsion moment M). ``velocities()`` returns the
-synchronised v^n = v^{n−1/2} + (dt/2) F^n/m.
+synchronised v^n = v^{n−1/2} + (dt_prev/2) F^n/m̃.
+
+Hooks for an outer loop (an overlap coupling): per-automaton mass and per-pair force weights
+(:meth:`System.set_weights`), a step split at the half-step velocity (``advance(1)`` then
+:meth:`System.correct_half_step_velocities` on a subset, equivalent to a correction before
+the drift; mca.participant wraps it), applied-force and prescription buffers declared before
+the run (:meth:`System.declare_loads`, :attr:`System.external_force`), subset getters into
+the caller's buffers, and a step size that may change between ``advance`` calls.
 """
 from __future__ import annotations
 
@@ -16,10 +23,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import diagnostics
+from . import diagnostics, limits
 from .errors import InputError, NumericalError
 from .kernels import kinds as KC
-from .kernels.step import make_kernels
+from .kernels import subset
+from .kernels.step import NO_WEIGHTS, make_kernels
 from .contacts import ContactList
 from .fracture import BondBreaking, strength_table
 from .lattice import (INTERFACE_TOLERANCE, fill, find_bonds, group_connectivity, interface_bonds,
@@ -88,6 +96,10 @@ class System:
         if not bodies:
             raise InputError("bodies: at least one body is needed")
         self.bodies = list(bodies)
+        # refused before anything is allocated: bodies too large for the memory, closing
+        # speeds outside the elastic model's range (mca/limits.py)
+        self.memory_estimate = limits.check_system_memory(self.bodies)
+        self._check_speeds(contact)
         self._options = dict(rotation=rotation, shear=shear, bending=bending, parallel=parallel,
                              central_only=central_only, contact=contact)
         pos, body_id, packings = [], [], []
@@ -158,6 +170,16 @@ class System:
         self._dt = None
         self._dt_limit = None            # cached stable limit (s) and what it was derived for
         self._stable_at = None
+        self._dt_requested = None        # set_dt's step; advance may run below it (kinematic)
+        self.dt_log = []                 # [(step, dt_old, dt_new, v_max, reason)] changes
+        self.contact_redos = 0           # chunks redone after outrunning the contact list
+        self.kinematic_steps = 0         # steps run below set_dt's step (kinematic limit)
+        self._redo_dt_cap = None
+        self._dt_last = None          # the step of the last advance (s): the next kick's span
+        self._weights = None          # overlap weights: (w_aut (n, 2), w_pair (npairs,), w (n,))
+        self._loads_frozen = False    # set by the first advance: the load buffers are fixed
+        self._state_stamp = 0         # bumped by every change of the state through the API
+        self._state_stamp_weights = 0  # bumped by set_weights (cached effective masses)
         # wall times (s): construction, stepping, contact detection (list builds and the
         # skin/travel checks between chunks; part of compile+run)
         self.wall = {"build": time.perf_counter() - t0, "compile+run": 0.0,
@@ -194,6 +216,14 @@ class System:
         order = np.argsort(pi, kind="stable")   # by owner; the packing's bonds keep their order
         return (np.ascontiguousarray(pi[order], np.int32), np.ascontiguousarray(pj[order], np.int32),
                 np.ascontiguousarray(shift[order]))
+
+    def _check_speeds(self, contact) -> None:
+        """Refuse initial closing speeds of bodies that can touch outside the model's range
+        (mca/limits.py); bodies of one linked group, or with contacts off, cannot touch."""
+        if contact is False:
+            return
+        group = [b.group if b.group is not None else ("body", k) for k, b in enumerate(self.bodies)]
+        limits.check_body_speeds(self.bodies, lambda a, b: group[a] != group[b])
 
     def _kind_table(self) -> np.ndarray:
         nk = len(self.bodies)
@@ -270,13 +300,80 @@ class System:
 
     @property
     def mass(self) -> np.ndarray:
-        """(n,) masses (kg)."""
-        return self.ktab[self.kind, KC.MASS]
+        """(n,) masses the step integrates (kg): m̃ = w m with overlap weights, else m."""
+        m = self.ktab[self.kind, KC.MASS]
+        return m if self._weights is None else m * self._weights[2]
 
     @property
     def inertia(self) -> np.ndarray:
-        """(n,) moments of inertia (kg·m²)."""
-        return self.ktab[self.kind, KC.INERTIA]
+        """(n,) moments of inertia the step integrates (kg·m²): J̃ = w J with weights."""
+        j = self.ktab[self.kind, KC.INERTIA]
+        return j if self._weights is None else j * self._weights[2]
+
+    # ------------------------------------------------------------------ overlap weights
+    @property
+    def weighted(self) -> bool:
+        """True once :meth:`set_weights` was called (the step is the weighted one)."""
+        return self._weights is not None
+
+    def weight_arrays(self) -> tuple:
+        """(w_aut (n, 2) [1/w_a, many-body weight], w_pair (npairs,)) for the kernels, or
+        placeholders without weights."""
+        return NO_WEIGHTS if self._weights is None else self._weights[:2]
+
+    def set_weights(self, mass_weight, pair_weight, many_body_weight=None) -> None:
+        """Energy weights of an overlap coupling (bridging domain): the system then
+        integrates H = Σ_a w_a (½ m_a |v_a|² + ½ J_a |ω_a|²) + Σ_ab w_ab P_ab + Σ_a w̄_a Φ_a
+        (+ w_ab on the tangential and bending springs), with P_ab the bond part and Φ_a the
+        mean-strain (pressure) part of the central energy (mca.diagnostics.energies).
+
+        Args:
+            mass_weight: (n,) w_a > 0: m̃ = w_a m, J̃ = w_a J (a coupling floors it).
+            pair_weight: (npairs,) w_ab ≥ 0 in the order of ``pair_i``/``pair_j``: scales
+                the pair's force, torques and dissipation (e.g. α at the pair midpoint).
+            many_body_weight: (n,) w̄_a ≥ 0 of each automaton's mean-strain energy; default
+                the mean of w_ab over a's linked pairs (= α(X_a) for a linear α in the bulk,
+                which with midpoint pair weights makes a uniform strain give each
+                automaton the force Ω0 σ·∇α of the weighted continuum).
+
+        The weights are read every step (values may be replaced with the same call; a
+        weighted energy is conserved only while they are constant). Compiles the weighted
+        step (effect 'weights') once; the step without weights is unchanged.
+        """
+        w = self._weight_vector("mass_weight", mass_weight, self.n, positive=True)
+        wp = self._weight_vector("pair_weight", pair_weight, self.n_pairs, positive=False)
+        if self._fracture is not None:
+            raise InputError("set_weights: overlap weights with bond breaking are not supported "
+                             "(broken bonds would change the pair weights' order)")
+        if many_body_weight is None:
+            links = np.bincount(self.pair_i, minlength=self.n) + np.bincount(self.pair_j, minlength=self.n)
+            total = np.bincount(self.pair_i, wp, self.n) + np.bincount(self.pair_j, wp, self.n)
+            wm = np.divide(total, links, out=w.copy(), where=links > 0)
+        else:
+            wm = self._weight_vector("many_body_weight", many_body_weight, self.n, positive=False)
+        if self._weights is None:
+            self._check_configuration_open("set_weights")
+            self._weights = (np.zeros((self.n, 2)), np.zeros(self.n_pairs), np.zeros(self.n))
+        w_aut, w_pair, w_mass = self._weights
+        w_aut[:, 0] = 1.0 / w
+        w_aut[:, 1] = wm
+        w_pair[:] = wp
+        w_mass[:] = w
+        self._dt_limit = None
+        self._state_stamp += 1
+        self._state_stamp_weights += 1
+
+    @staticmethod
+    def _weight_vector(key, values, size, positive):
+        a = np.asarray(values, float)
+        if a.shape != (size,):
+            raise InputError(f"{key}: expected shape ({size},), got {a.shape}")
+        bad = ~np.isfinite(a) | ((a <= 0) if positive else (a < 0))
+        if bad.any():
+            k = int(np.flatnonzero(bad)[0])
+            raise InputError(f"{key}: weights must be finite and {'> 0' if positive else '>= 0'}; "
+                             f"entry {k} is {a[k]}")
+        return a
 
     @property
     def volume(self) -> np.ndarray:
@@ -289,7 +386,7 @@ class System:
         return derive_physics(mats, damping=self.damping, damping_compiled=self._damping_compiled, constraints=self.bc_mask.shape[0] == self.n,
                               external_force=self.f_ext.shape[0] == self.n,
                               periodic=self.periodic is not None,
-                              contact_bodies=self.n_link_groups,
+                              contact_bodies=self.n_link_groups, weights=self._weights is not None,
                               rest_offset=bool(self.n_interface_bonds), **self._options)
 
     def kernels(self):
@@ -297,6 +394,38 @@ class System:
         return make_kernels(self.physics().kernel)
 
     # ------------------------------------------------------------------ loads and constraints
+    def declare_loads(self, external_force: bool = False, constraints: bool = False) -> None:
+        """Compile the applied-force and/or prescribed-velocity buffers into the step before
+        the run, for loads that start later (zero until set): the compiled configuration is
+        fixed by the first :meth:`advance` and a load that would switch an effect on after
+        it is refused."""
+        if external_force and self.f_ext.shape[0] != self.n:
+            self._check_configuration_open("declare_loads(external_force=True)")
+            self.f_ext = np.zeros((self.n, 3))
+        if constraints and self.bc_mask.shape[0] != self.n:
+            self._check_configuration_open("declare_loads(constraints=True)")
+            self.bc_mask = np.zeros((self.n, 6))
+            self.bc_vel = np.zeros((self.n, 6))
+
+    @property
+    def external_force(self) -> np.ndarray:
+        """(n, 3) applied force on each automaton (N), a live buffer the step reads every
+        step: a caller may update it in place between steps (declared on first access)."""
+        self.declare_loads(external_force=True)
+        return self.f_ext
+
+    def _check_configuration_open(self, what: str) -> None:
+        if self._loads_frozen:
+            raise InputError(f"{what}: the run has started with a step compiled without this "
+                             "effect; declare it before the first advance (System.declare_loads("
+                             "external_force=True, constraints=True) or set_weights)")
+
+    def _constraint_buffers(self) -> None:
+        if self.bc_mask.shape[0] != self.n:
+            self._check_configuration_open("prescribe_velocity/prescribe_spin")
+            self.bc_mask = np.zeros((self.n, 6))
+            self.bc_vel = np.zeros((self.n, 6))
+
     def prescribe_velocity(self, indices, velocity, components=(0, 1, 2), set_current=True) -> None:
         """Prescribe velocity components (m/s) of automata ``indices`` (fixed = zero velocity).
 
@@ -306,9 +435,7 @@ class System:
         the rates of the last step keep the velocity that really moved the automata.
         """
         idx = np.asarray(indices, np.int64)
-        if self.bc_mask.shape[0] != self.n:
-            self.bc_mask = np.zeros((self.n, 6))
-            self.bc_vel = np.zeros((self.n, 6))
+        self._constraint_buffers()
         vel = np.broadcast_to(np.asarray(velocity, float), (len(idx), 3))
         for c in components:
             self.bc_mask[idx, c] = 1.0
@@ -319,9 +446,7 @@ class System:
     def prescribe_spin(self, indices, omega, set_current=True) -> None:
         """Prescribe the angular velocity (rad/s) of automata ``indices`` (explicit rotation)."""
         idx = np.asarray(indices, np.int64)
-        if self.bc_mask.shape[0] != self.n:
-            self.bc_mask = np.zeros((self.n, 6))
-            self.bc_vel = np.zeros((self.n, 6))
+        self._constraint_buffers()
         om = np.broadcast_to(np.asarray(omega, float), (len(idx), 3))
         self.bc_mask[idx, 3:] = 1.0
         self.bc_vel[idx, 3:] = om
@@ -329,19 +454,15 @@ class System:
             self._w[0][idx] = om
 
     def release(self, indices=None) -> None:
-        """Remove prescribed velocities from ``indices`` (all when None)."""
+        """Remove prescribed velocities from ``indices`` (all when None). The buffers stay
+        (the compiled step keeps its configuration)."""
         if self.bc_mask.shape[0] != self.n:
             return
-        if indices is None:
-            self.bc_mask = np.zeros((1, 6))
-            self.bc_vel = np.zeros((1, 6))
-            return
-        self.bc_mask[np.asarray(indices, np.int64)] = 0.0
+        self.bc_mask[slice(None) if indices is None else np.asarray(indices, np.int64)] = 0.0
 
     def apply_force(self, indices, force) -> None:
         """Set the applied force (N) on automata ``indices`` (replaces the previous value)."""
-        if self.f_ext.shape[0] != self.n:
-            self.f_ext = np.zeros((self.n, 3))
+        self.declare_loads(external_force=True)
         self.f_ext[np.asarray(indices, np.int64)] = np.asarray(force, float)
 
     _AXES = {"x": 0, "y": 1, "z": 2}
@@ -444,7 +565,7 @@ class System:
         from . import stable
         bound, self._stable_ws = stable.stiffness_bound(self, getattr(self, "_stable_ws", None))
         self.stable_bound = bound
-        omega_max = np.sqrt(bound.lam)
+        omega_max = np.sqrt(bound.lam * self._weight_stiffness_ratio())
         dt = 2.0 / omega_max
         eta = max(max(b.material.eta_n, b.material.eta_t) for b in self.bodies)
         if eta > 0:
@@ -453,6 +574,21 @@ class System:
             dt *= np.sqrt(1.0 + zeta**2) - zeta
         self._dt_limit = float(dt)
         self._stable_at = self._stable_key()
+
+    def _weight_stiffness_ratio(self) -> float:
+        """With overlap weights: ρ = the largest ratio of a term's weight (a pair's w_ab, an
+        automaton's many-body w̄_i) to the smallest mass weight among the automata it acts
+        on; ω²_max of the weighted step is taken as ρ times the unweighted bound. Exact for
+        uniform weights (ρ = 1: K and M scale alike); for varying weights it is the local
+        frequency argument ω_a² ∝ Σ w_ab k/(w_a m), not a proven bound (the weighted
+        run at 0.95 of it is tested stable). Contact forces are not weighted: they are
+        assumed outside the overlap. 1 without weights."""
+        if self._weights is None:
+            return 1.0
+        w_aut, w_pair, w = self._weights
+        lightest = np.minimum(w[self.pair_i], w[self.pair_j])
+        ratio = np.maximum(w_pair, np.maximum(w_aut[self.pair_i, 1], w_aut[self.pair_j, 1]))
+        return float(max((ratio / lightest).max(initial=0.0), (w_aut[:, 1] / w).max()))
 
     def _recheck_dt(self, where: str) -> None:
         """After a configuration change inside ``advance`` (bonds broken, contact list
@@ -465,6 +601,12 @@ class System:
                                  f"fell to {limit:.6g} s, below the time step {self._dt:.6g} s "
                                  f"(likely cause: stiffer contacts than the bonds); "
                                  f"call set_dt with a step ≤ {limit:.6g} s")
+
+    @property
+    def previous_dt(self) -> float:
+        """The step (s) that led to the current state: the last advance's, or the current
+        dt before any step (the stored velocities are then taken as v^{−1/2})."""
+        return self._dt_last if self._dt_last is not None else (self._dt or 0.0)
 
     @property
     def dt(self) -> float:
@@ -482,6 +624,7 @@ class System:
             raise InputError(f"dt: requested time step {dt:.6g} s exceeds the stable limit; "
                              f"the largest stable step is {limit:.6g} s")
         self._dt = float(dt)
+        self._dt_requested = float(dt)
 
     # ------------------------------------------------------------------ stepping
     def _args(self, k=None):
@@ -629,7 +772,7 @@ class System:
         v = self._v[0][members]
         v_max = float(np.sqrt((v * v).sum(axis=1).max()))
         f = self.force[members]
-        a_max = float((np.sqrt((f * f).sum(axis=1)) * self.ktab[self.kind[members], KC.INV_MASS]).max())
+        a_max = float((np.sqrt((f * f).sum(axis=1)) / self.mass[members]).max())
         for _ in range(2):
             travel = cl.remaining_travel(self._x[0])
             if travel > 0:
@@ -645,23 +788,32 @@ class System:
         return 1
 
     MAX_CONTACT_CHUNK = 200   # steps between skin checks even when nothing moves fast
+    MAX_CONTACT_REDOS = 12    # consecutive redos of one chunk before the run is stopped
 
     def advance(self, n_steps: int, check: bool = True) -> None:
-        """Advance ``n_steps`` steps of ``dt`` inside compiled code; checks for NaN after.
+        """Advance ``n_steps`` steps inside compiled code; checks for NaN after.
 
         With contacts the steps run in chunks that the Verlet skin allows (the contact list
-        is rebuilt between chunks, its history carried). With fracture (a material has a
-        strength) the chunks also end every FRACTURE_EVERY steps (counted from step 0), where
-        the bonds over the criterion are broken (see :meth:`_break_bonds`).
+        is rebuilt between chunks, its history carried), each step no longer than the
+        kinematic limit of the members' speed (:meth:`kinematic_dt`, min'ed with the step of
+        :meth:`set_dt`; the step changes only between chunks). A chunk after which a member
+        had outrun the list (moved more than skin/2, or a free-surface strain beyond the
+        list's strain margin) is redone from the state saved before it, with a fresh list and
+        a shorter chunk (or step); when that cannot hold, NumericalError. With fracture (a
+        material has a strength) the chunks also end every FRACTURE_EVERY steps (counted from
+        step 0), where the bonds over the criterion are broken (see :meth:`_break_bonds`).
         """
         if n_steps <= 0:
             return
-        dt = self.dt
+        self.dt                               # refuses a run without a time step
         k, args = self._args()
+        self._loads_frozen = True
+        weights = self.weight_arrays()
         t0 = time.perf_counter()
         home = (self._x[0], self._v[0], self._w[0], self._h[0])
-        done = 0
+        done, elapsed, cap, redos = 0, 0.0, None, 0
         cl = self.contacts if k.contact else None
+        self._redo_dt_cap = None
         while done < n_steps:
             chunk = 1 if self._monitors else n_steps - done
             extra = {}
@@ -670,18 +822,24 @@ class System:
                 chunk = min(chunk, self.FRACTURE_EVERY - now % self.FRACTURE_EVERY)
             if cl is not None:
                 tc = time.perf_counter()
-                chunk = self._contact_chunk(cl, chunk, now)
+                self._kinematic_update(cl, now)
+                chunk = self._contact_chunk(cl, chunk if cap is None else min(chunk, cap), now)
+                saved = self._chunk_state(cl)
                 self.wall["contact_detection"] += time.perf_counter() - tc
                 self._recheck_dt("a contact-list rebuild")
                 contact, hist = self._contact_args(cl)
                 extra = dict(contact=contact, contact_hist=hist)
-            if done > 0:                   # buffers swapped, pairs may have changed
-                k, args = self._args(k)
+            k, args = self._args(k)            # buffers swapped, pairs may have changed
+            # the step may change between chunks (kinematic limit, redo): the step before
+            # the chunk's first kicks over (dt_prev + dt)/2, its history interval is dt_prev
+            dt, dt_prev = self._dt, self.previous_dt
             # a history set at t_n (start, stop(), restore of such a state) is not advanced
             # over the interval before it
-            first = 0.0 if self._history_current else dt
-            odd = k.run_steps(int(chunk), dt, first, *args, **extra)
+            first = 0.0 if self._history_current else dt_prev
+            odd = k.run_steps(int(chunk), dt, first, *args, weights=weights, dt_prev=dt_prev,
+                              **extra)
             self._history_current = False
+            self._dt_last = dt
             if odd:
                 self._x.reverse()
                 self._v.reverse()
@@ -689,21 +847,31 @@ class System:
                 self._h.reverse()
                 if cl is not None:
                     cl.history_all[:] = self._contact_h1
+            if cl is not None:
+                tc = time.perf_counter()
+                outran = self._outran(cl)
+                if outran is not None:
+                    redos += 1
+                    cap = self._redo(cl, saved, chunk, now, redos, outran)
+                    self.wall["contact_detection"] += time.perf_counter() - tc
+                    continue
+                cap, redos = None, 0
+                self.wall["contact_detection"] += time.perf_counter() - tc
             done += chunk
             self._force_step = self.step_count + done
+            if self._kinematic_governs():
+                self.kinematic_steps += chunk
             if self._monitors:             # the step's force is F(x^n), at t_n
-                self._record_monitors(self.t + (done - 1) * dt)
-            if cl is not None and cl.remaining_travel(self._x[0]) < 0:
-                # a member moved more than skin/2 within the chunk: a pair may have entered
-                # contact unlisted (its force then starts late); counted, should stay 0
-                self.contact_skin_overruns += 1
+                self._record_monitors(self.t + elapsed + (chunk - 1) * dt)
+            elapsed += chunk * dt
             now = self.step_count + done
             if self._fracture is not None and now % self.FRACTURE_EVERY == 0:
-                if self._break_bonds(now, self.t + done * dt):
+                if self._break_bonds(now, self.t + elapsed):
                     self._recheck_dt("bond breaking")
         self._back_home(home)
         self.wall["compile+run"] += time.perf_counter() - t0
-        self.t += n_steps * dt
+        self._state_stamp += 1
+        self.t += elapsed
         self.step_count += n_steps
         if check:
             self.check_finite()
@@ -717,6 +885,138 @@ class System:
             if buffers[0] is not start and buffers[1] is start:
                 start[:] = buffers[0]
                 buffers.reverse()
+
+    # ------------------------------------------------------------------ kinematic limit
+    def kinematic_dt(self) -> float:
+        """Kinematic step limit (s): the largest step with which no contact member (free-
+        surface automaton) moves more than limits.KINEMATIC_FRACTION of the contact list's
+        skin/2 per step at its current speed; inf without contacts or at rest. The laws of
+        linked pairs see only relative motion, so a body in free flight without possible
+        contacts has no kinematic limit. Composes with the elastic step: the step in use is
+        min(set_dt's step, this)."""
+        cl = self.contacts
+        if cl is None:
+            return float("inf")
+        return limits.kinematic_dt(self._member_speed(cl)[0], cl.skin / 2.0)
+
+    def _member_speed(self, cl):
+        """(largest member speed |v^{n−1/2}| (m/s), its automaton index)."""
+        members = cl.members
+        if len(members) == 0:
+            return 0.0, -1
+        v = self._v[0][members]
+        s2 = (v * v).sum(axis=1)
+        i = int(np.argmax(s2))
+        return float(np.sqrt(s2[i])), int(members[i])
+
+    def _kinematic_governs(self) -> bool:
+        return self._dt_requested is not None and self._dt < self._dt_requested
+
+    KINEMATIC_HEADROOM = 0.8   # a new step is this fraction of the limit (no change per chunk)
+
+    def _kinematic_update(self, cl, now: int) -> None:
+        """Lower the step below the kinematic limit when the members outgrew it; raise it
+        back (up to set_dt's step) when the limit is more than twice the step."""
+        v_max, _ = self._member_speed(cl)
+        limit = limits.kinematic_dt(v_max, cl.skin / 2.0)
+        ceiling = self._dt_requested if self._dt_requested is not None else self._dt
+        if self._dt_limit is not None:   # never raised above the elastic limit derived last
+            ceiling = min(ceiling, self._dt_limit)
+        if self._redo_dt_cap is not None:
+            ceiling = min(ceiling, self._redo_dt_cap)
+        target = min(ceiling, self.KINEMATIC_HEADROOM * limit)
+        if self._dt > limit or (self._dt < ceiling and self._dt < 0.5 * limit):
+            self._change_dt(target, now, v_max, "kinematic")
+
+    def _change_dt(self, dt_new: float, now: int, v_max: float, reason: str) -> None:
+        """Continue with step ``dt_new`` (s) from the next chunk on; the run loop passes the
+        previous step to the kernels (variable-step leapfrog: the next kick spans
+        (dt_old + dt_new)/2, the history interval before it is dt_old)."""
+        dt_old = self._dt
+        if dt_new == dt_old:
+            return
+        self._dt = float(dt_new)
+        self.dt_log.append((int(now), float(dt_old), float(dt_new), float(v_max), reason))
+
+    def time_step_summary(self) -> dict:
+        """Which limit governs the step, for the run summary: the elastic stable step (s),
+        the step set_dt asked for, the step in use and the smallest used (s), the kinematic
+        limit now, the number of steps run below set_dt's step, changes and redos."""
+        used = [self._dt] + [row[2] for row in self.dt_log]
+        kin = self.kinematic_dt()
+        governing = "kinematic" if (self.kinematic_steps > 0 or kin < (self._dt_requested or 0)) \
+            else "elastic"
+        return {"governing": governing, "elastic_stable_dt": self._dt_limit,
+                "requested_dt": self._dt_requested, "dt": self._dt, "dt_min": min(used),
+                "kinematic_dt_now": kin, "kinematic_fraction_of_half_skin": limits.KINEMATIC_FRACTION,
+                "kinematic_steps": self.kinematic_steps, "dt_changes": len(self.dt_log),
+                "contact_redos": self.contact_redos,
+                "contact_strain_margin": None if self._contacts is None else self._contacts.strain_margin}
+
+    # ------------------------------------------------------------------ skin overruns
+    def _chunk_state(self, cl) -> tuple:
+        """Copies of what a chunk changes (state, history, dissipation, contact history)."""
+        return (self._x[0].copy(), self._v[0].copy(), self._w[0].copy(), self._h[0].copy(),
+                self.diss.copy(), cl.history_all.copy(), self._history_current, self._dt,
+                self._dt_last)
+
+    def _outran(self, cl):
+        """None when the list stayed sound over the last chunk, else (reason, automaton,
+        its displacement since the build (m), free-surface strain)."""
+        travel = cl.remaining_travel(self._x[0])
+        members = cl.members
+        strain = 0.0
+        if len(members):
+            q_free = self._contact_scratch[0][members]
+            a = self.ktab[self.kind[members], KC.A]
+            s = q_free / a - 1.0
+            j = int(np.argmax(s))
+            strain = float(s[j])
+            if strain > cl.strain_margin:
+                return ("strain", int(members[j]), None, strain)
+        if travel < 0:
+            disp = self._x[0][members] - cl.pos_at_build[members]
+            j = int(np.argmax((disp * disp).sum(axis=1)))
+            return ("skin", int(members[j]), float(np.linalg.norm(disp[j])), strain)
+        return None
+
+    def _redo(self, cl, saved, chunk: int, now: int, redos: int, outran) -> int:
+        """Restore the state saved before the chunk that outran the list, rebuild the list
+        there and return the cap of the retried chunk (half the chunk; at one step the step
+        is halved). A strain beyond the list's margin widens the margin instead. Raises
+        NumericalError after MAX_CONTACT_REDOS consecutive redos."""
+        reason, i, moved, strain = outran
+        self.contact_skin_overruns += 1
+        speed = float(np.linalg.norm(self._v[0][i]))
+        if redos > self.MAX_CONTACT_REDOS:
+            what = (f"moved {moved:.3g} m (> skin/2 = {cl.skin / 2:.3g} m)" if reason == "skin"
+                    else f"reached a free-surface strain {strain:.3g} (> {cl.strain_margin:.3g})")
+            raise NumericalError(
+                f"contact list outrun at step {now} (t={self.t:.6g} s) after {redos - 1} redos: "
+                f"automaton #{i} of body {self.bodies[self.kind[i]].name!r} at speed "
+                f"{speed:.4g} m/s {what} within one step of {self._dt:.3g} s; likely cause: a "
+                f"speed or load outside the model's range")
+        x, v, w, h, diss, c_hist, current, dt, dt_last = saved
+        self._x[0][:] = x
+        self._v[0][:] = v
+        self._w[0][:] = w
+        self._h[0][:] = h
+        self.diss[:] = diss
+        cl.history_all = c_hist
+        self._history_current = current
+        self._dt, self._dt_last = dt, dt_last
+        self._force_step = -1
+        self._state_stamp += 1
+        self.contact_redos += 1
+        if reason == "strain":
+            cl.set_strain_margin(1.5 * strain)
+        cap = max(1, chunk // 2)
+        if reason == "skin" and chunk == 1:
+            self._redo_dt_cap = 0.5 * dt
+            self._change_dt(0.5 * dt, now, speed, "redo")
+        cl.build(self._x[0])
+        self._contact_h1 = None
+        return cap
 
     def check_finite(self) -> None:
         """Raise NumericalError naming the step, the automaton and the likely cause."""
@@ -741,9 +1041,120 @@ class System:
         """
         return diagnostics.evaluate(self)
 
-    def velocities(self) -> np.ndarray:
-        """(n, 3) synchronised velocities v^n (m/s)."""
-        return diagnostics.evaluate(self).velocity
+    def velocities(self, indices=None, out=None) -> np.ndarray:
+        """Synchronised velocities v^n = v^{n−1/2} + (dt_prev/2) F(x^n)/m̃ (m/s) at the
+        current time, of all automata ((n, 3), a new array) or of ``indices`` into ``out``
+        ((m, 3), returned). One force evaluation at the current state into buffers kept
+        from call to call (with contacts: a full :meth:`evaluate`)."""
+        if self.kernels().contact:
+            v = diagnostics.evaluate(self).velocity
+            if indices is None:
+                return v
+            out[:] = v[np.asarray(indices, np.int64)]
+            return out
+        force = self._evaluate_force_into_workspace()
+        idx = self._all if indices is None else np.asarray(indices, np.int64)
+        if out is None:
+            out = np.empty((len(idx), 3))
+        subset.synchronised_velocity(self._v[0], force, self._effective_mass()[2], self.bc_mask,
+                                     self.bc_vel, idx, 0.5 * self.previous_dt, out)
+        return out
+
+    def _evaluate_force_into_workspace(self) -> np.ndarray:
+        """F(x^n) (n, 3) at the current state (the state is not changed), in a buffer."""
+        k = self.kernels()
+        ws = getattr(self, "_ws", None)
+        if ws is None or ws["hist"].shape != self._h[0].shape or ws["buf"].shape[1] != k.pair_width:
+            n = self.n
+            ws = self._ws = dict(force=np.zeros((n, 3)), torque=np.zeros((n, 3)), xi=np.zeros(n),
+                                 omg=np.zeros((n, 3)), rot_inv=np.zeros((n, 6)),
+                                 hist=np.zeros_like(self._h[0]), diss=np.zeros(n),
+                                 buf=np.zeros((self.n_pairs, k.pair_width)),
+                                 pos=np.zeros((n, 3)), vel=np.zeros((n, 3)))
+            self._all = np.arange(n, dtype=np.int64)
+        dt = self.previous_dt
+        omg = ws["omg"]
+        omg[:] = self._w[0]
+        k.mean_strain_pass(self._x[0], self._v[0], ws["xi"], omg, ws["rot_inv"], self.nbr,
+                           self.nbr_pair, self.n_nbr, self.kind, self.ktab, self.shift, dt)
+        k.force_eval(self._x[0], self._v[0], omg, ws["pos"], ws["vel"], omg, ws["force"],
+                     ws["torque"], ws["xi"], self.nbr, self.nbr_pair, self.n_nbr, self.kind,
+                     self.ktab, self._h[0], ws["hist"], self.shift, self.bc_mask, self.bc_vel,
+                     self.f_ext, self.damping, ws["diss"], dt,
+                     0.0 if self._history_current else dt, ws["buf"], self.pair_i, self.pair_j,
+                     weights=self.weight_arrays())
+        if k.averaged:
+            k.averaged_rotation_pass(self._x[0], self._v[0], ws["pos"], ws["vel"], ws["force"],
+                                     ws["torque"], ws["rot_inv"], self.nbr, self.nbr_pair,
+                                     self.n_nbr, self.kind, self.ktab, self.shift, self.bc_mask,
+                                     self.bc_vel, self.weight_arrays()[0], 0.0, ws["diss"], 0.0,
+                                     0.0)
+        return ws["force"]
+
+    def _effective_mass(self) -> tuple:
+        """(m̃, J̃, 1/m̃) (n,) each: cached contiguous arrays for the subset kernels."""
+        cached = getattr(self, "_m_eff", None)
+        if cached is None or cached[0] != self._state_stamp_weights:
+            m = np.ascontiguousarray(self.mass)
+            self._m_eff = (self._state_stamp_weights, m, np.ascontiguousarray(self.inertia),
+                           1.0 / m)
+        return self._m_eff[1:]
+
+    # ------------------------------------------------------------------ subset access
+    # For an outer loop (the overlap coupling) that reads and corrects a fixed subset every
+    # step: ``indices`` an int64 array (other integer types are converted, which allocates),
+    # ``out``/values (m, 3) float64 buffers of the caller; nothing is allocated.
+    def get_positions(self, indices, out) -> np.ndarray:
+        """x^{n} of automata ``indices`` into ``out`` (m, 3) (m); returns ``out``."""
+        subset.gather(self._x[0], np.asarray(indices, np.int64), out)
+        return out
+
+    def get_half_step_velocities(self, indices, out) -> np.ndarray:
+        """v^{n−1/2} (after a step: the kicked v* of that step) of ``indices`` into ``out``
+        (m/s); returns ``out``."""
+        subset.gather(self._v[0], np.asarray(indices, np.int64), out)
+        return out
+
+    def set_half_step_velocities(self, indices, values) -> None:
+        """Overwrite v^{n−1/2} of ``indices`` with ``values`` (m, 3) (m/s); positions stay."""
+        subset.scatter(self._v[0], np.asarray(indices, np.int64), values)
+        self._state_stamp += 1
+
+    def get_half_step_spins(self, indices, out) -> np.ndarray:
+        """ω^{n−1/2} of ``indices`` into ``out`` (rad/s); returns ``out``."""
+        subset.gather(self._w[0], np.asarray(indices, np.int64), out)
+        return out
+
+    def correct_half_step_velocities(self, indices, dv) -> None:
+        """Velocity correction of a constraint, after :meth:`advance` (1): v^{n+1/2} += Δv
+        and x^{n+1} += dt Δv for automata ``indices`` (Δv (m, 3), m/s).
+
+        Identical (to round-off) to correcting the kicked v* before the drift: the step's
+        pair history was advanced over [t_{n−1}, t_n] from v^{n−1/2} and x^n, which the
+        correction does not touch, and the next step reads the corrected x^{n+1} and
+        v^{n+1/2}. The step's ``force`` gets the constraint force m̃ Δv/dt, so that
+        :meth:`get_step_start_velocities` includes it. Prescribed components must not be
+        corrected (the prescription would no longer hold).
+        """
+        subset.correct_half_step(self._x[0], self._v[0], self.force, self._effective_mass()[0],
+                                 np.asarray(indices, np.int64), dv, self.dt)
+        self._state_stamp += 1
+
+    def correct_half_step_spins(self, indices, dw) -> None:
+        """ω^{n+1/2} += Δω (m, 3) (rad/s) for ``indices`` after :meth:`advance` (1); the
+        step's torque gets J̃ Δω/dt."""
+        subset.correct_spin(self._w[0], self.torque, self._effective_mass()[1],
+                            np.asarray(indices, np.int64), dw, self.dt)
+        self._state_stamp += 1
+
+    def get_step_start_velocities(self, indices, out) -> np.ndarray:
+        """Synchronised velocities v^n at the start t_n = t − dt of the last step, for
+        ``indices`` into ``out`` (m/s): v^{n+1/2} − (dt/2) F^n/m̃ from the step's own force
+        (with the corrections made since), no force evaluation. Returns ``out``."""
+        subset.synchronised_velocity(self._v[0], self.force, self._effective_mass()[2],
+                                     self.bc_mask, self.bc_vel, np.asarray(indices, np.int64),
+                                     -0.5 * self.previous_dt, out)
+        return out
 
     def energies(self) -> dict:
         """Energy terms (J): kinetic (translational, rotational), elastic (central,
@@ -853,7 +1264,10 @@ class System:
                 "dissipated": self.diss.copy(), "bc_mask": self.bc_mask.copy(),
                 "bc_vel": self.bc_vel.copy(), "f_ext": self.f_ext.copy(),
                 "damping": self.damping, "damping_compiled": self._damping_compiled, "t": self.t, "step": self.step_count,
-                "dt": self._dt if self._dt is not None else np.nan, "n": self.n, "n_pairs": self.n_pairs,
+                "dt": self._dt if self._dt is not None else np.nan,
+                "dt_requested": self._dt_requested if self._dt_requested is not None else np.nan,
+                "dt_last": self._dt_last if self._dt_last is not None else np.nan,
+                "n": self.n, "n_pairs": self.n_pairs,
                 "history_current": self._history_current, **self._contact_checkpoint(),
                 **self._fracture_checkpoint()}
 
@@ -925,7 +1339,11 @@ class System:
         self.diss[:] = state["dissipated"]
         self.bc_mask = np.array(state["bc_mask"])
         self.bc_vel = np.array(state["bc_vel"])
-        self.f_ext = np.array(state["f_ext"])
+        f_ext = np.asarray(state["f_ext"], float)
+        if f_ext.shape == self.f_ext.shape:
+            self.f_ext[:] = f_ext          # a caller's live handle on the buffer stays valid
+        else:
+            self.f_ext = f_ext.copy()
         self.damping = float(state["damping"])
         self._damping_compiled = bool(state["damping_compiled"])
         self.t = float(state["t"])
@@ -933,7 +1351,6 @@ class System:
         self._history_current = bool(state["history_current"])
         dt = float(state["dt"])
         self._dt = None if np.isnan(dt) else dt
-        self._force_step = int(state.get("force_step", -1))
         cl = self.contacts
         if cl is not None:
             if "contact_count" not in state:

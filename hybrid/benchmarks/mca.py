@@ -26,17 +26,36 @@ def add_arguments(p) -> None:
     p.add_argument("--json", action="store_true")
 
 
+def _cube_region(packing: str, n: int, d: float = 1e-3):
+    """The box (lo, hi) (m) of about ``n`` automata of size ``d``."""
+    per_volume = {"sc": 1.0, "fcc": np.sqrt(2.0), "hcp": np.sqrt(2.0)}[packing]  # automata per d³
+    edge = (n / per_volume) ** (1.0 / 3.0) * d
+    return (0, 0, 0), (edge, edge, edge)
+
+
+def check_size(packing: str, n: int) -> dict:
+    """Refuse (InputError, exit 2) a cube of ``n`` automata that cannot fit in memory before
+    anything is built; returns the estimate (automata, need/available bytes)."""
+    from mca.errors import InputError
+    from mca.limits import check_block_memory
+    from mca.packings import get_packing
+    if n < 1:
+        raise InputError(f"--automata: must be >= 1, got {n}")
+    return check_block_memory(_cube_region(packing, n), get_packing(packing), 1e-3, "--automata")
+
+
 def _cube(packing: str, n: int, rotation: str, central_only: bool):
     from mca.materials import STEEL
     from mca.system import Body, System
     d = 1e-3
-    per_volume = {"sc": 1.0, "fcc": np.sqrt(2.0), "hcp": np.sqrt(2.0)}[packing]  # automata per d³
-    edge = (n / per_volume) ** (1.0 / 3.0) * d
+    (lo, hi) = _cube_region(packing, n, d)
+    edge = hi[0]
     return System([Body("cube", ((0, 0, 0), (edge, edge, edge)), STEEL, packing, d)],
                   rotation=rotation, central_only=central_only)
 
 
 def run(args) -> int:
+    memory = check_size(args.packing, args.automata)   # refused before numba loads
     import numba
     if args.threads:
         numba.set_num_threads(args.threads)
@@ -65,6 +84,7 @@ def run(args) -> int:
            "ns_per_automaton_step": wall / (s.n * args.steps) * 1e9,
            "split_fraction": split, "split_ns_per_automaton": split_ns, "sweep": sweep,
            "build_s": build, "stable_dt_s": stable_s, "compile_or_load_s": warm,
+           "memory_estimate": memory,
            "effects": {k: v["on"] for k, v in s.physics().as_dict()["effects"].items()}}
     if args.json:
         print(json.dumps(out))
@@ -87,6 +107,7 @@ def _split(s, steps: int) -> tuple:
     po, vo, wo, ho = out_state
     dt = s.dt
     nc = np.zeros((1, 3)), np.zeros((1, 3)), np.zeros(1)
+    wts = s.weight_arrays()
     t = dict(mean_strain_pass=0.0, pair_integrate_pass=0.0, halo_pass=0.0)
     if k.averaged:
         t["averaged_rotation_pass"] = 0.0
@@ -95,12 +116,12 @@ def _split(s, steps: int) -> tuple:
         k.mean_strain_pass(p0, v0, xi, w0, rot_inv, nbr, nbr_pair, n_nbr, kind, ktab, shift, dt)
         t1 = time.perf_counter()
         k.sweep_pass(p0, v0, w0, po, vo, wo, force, torque, xi, kind, ktab, h0, ho, shift, bcm,
-                     bcv, fext, damp, diss, dt, dt, pj, lay.own_ptr, lay.own_pair, lay.block_lo,
-                     lay.cross_ptr, lay.is_halo, lay.acc, lay.cross_buf, buf, *nc)
+                     bcv, fext, *wts, damp, diss, dt, dt, dt, pj, lay.own_ptr, lay.own_pair,
+                     lay.block_lo, lay.cross_ptr, lay.is_halo, lay.acc, lay.cross_buf, buf, *nc)
         t2 = time.perf_counter()
         if lay.halo.shape[0]:
-            k.halo_pass(p0, v0, w0, po, vo, wo, force, torque, kind, ktab, bcm, bcv, fext, damp,
-                        diss, dt, lay.halo, lay.halo_ptr, lay.halo_slot, lay.acc, lay.cross_buf,
+            k.halo_pass(p0, v0, w0, po, vo, wo, force, torque, kind, ktab, bcm, bcv, fext,
+                        wts[0], damp, diss, dt, dt, lay.halo, lay.halo_ptr, lay.halo_slot, lay.acc, lay.cross_buf,
                         *nc)
         t3 = time.perf_counter()
         t["mean_strain_pass"] += t1 - t0
@@ -108,7 +129,8 @@ def _split(s, steps: int) -> tuple:
         t["halo_pass"] += t3 - t2
         if k.averaged:
             k.averaged_rotation_pass(p0, v0, p1, v1, force, torque, rot_inv, nbr, nbr_pair,
-                                     n_nbr, kind, ktab, shift, bcm, bcv, damp, diss, dt)
+                                     n_nbr, kind, ktab, shift, bcm, bcv, wts[0], damp, diss,
+                                     dt, dt)
             t["averaged_rotation_pass"] += time.perf_counter() - t3
     total = sum(t.values())
     fraction = {name: round(v / total, 3) for name, v in t.items()}

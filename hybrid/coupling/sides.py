@@ -1,0 +1,129 @@
+"""The two real participants: an automata ``mca.system.System`` and an ``fem`` solver.
+
+Each adapter turns its engine's generic hooks into the verbs of ``protocol.Participant``
+over a fixed overlap subset (the tied automata; the nodes of their host cells).
+
+The automata's step is compiled with kick and drift fused, so ``kick`` advances one whole
+step and the correction moves the corrected automata by dt·Δv as well
+(``System.correct_half_step_velocities``, through ``mca.participant.SubsetParticipant``):
+the same state as correcting before the drift.
+
+Energies are reported at the level t_n of the last completed step's start, as the
+continuum solver does, on steps where a sample was requested (``request_energies``): the
+elastic energy at x_n and the kinetic energy in the form leapfrog conserves exactly for a
+linear system, ½ v_{n−½}·M v_{n+½} (likewise for spins), on both sides. The plain form
+½ M |v_n|² with v_n the mean of the half steps fluctuates by O((ω Δt)²) of the energy in
+the fastest modes (measured up to 0.9 % on the test block, whose impulse excites modes
+near the mesh cut-off); the product form is the quantity whose sum over both sides the
+coupled scheme conserves (to round-off for the linear 1-D prototype).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from mca.errors import InputError
+from mca.participant import SubsetParticipant
+
+
+class DiscreteSide(SubsetParticipant):
+    """Automata participant (``mca.participant.SubsetParticipant`` over the tied automata)
+    whose energies are sampled at t_n in the product form (module docstring)."""
+
+    def __init__(self, system, tied):
+        super().__init__(system, tied)
+        self.tied = self.indices
+        self._want_energy = False
+        self._pre = None          # energies at x_n of the sampled step (before its kick)
+        self._v_prev = np.zeros((system.n, 3))   # v^{n−1/2}, ω^{n−1/2} of the sampled step
+        self._w_prev = np.zeros((system.n, 3))
+
+    def request_energies(self) -> None:
+        """Sample the energies at the level of the next step's start."""
+        self._want_energy = True
+
+    def kick(self, dt: float) -> None:
+        s = self.system
+        if self._want_energy:
+            self._pre = s.energies()
+            self._v_prev[:] = s.half_step_velocities
+            self._w_prev[:] = s.angular_velocities
+            self._want_energy = False
+        else:
+            self._pre = None
+        super().kick(dt)
+
+    def overlap_inverse_mass(self) -> np.ndarray:
+        inv = super().overlap_inverse_mass()
+        if np.any(inv == 0.0):
+            raise InputError("coupling: tied automata must not have prescribed velocities")
+        return inv
+
+    def energies(self) -> dict:
+        """Weighted energies (J) at t_n of the last step; needs ``request_energies`` before it."""
+        if self._pre is None:
+            raise InputError("energies: request_energies() before the step to be sampled")
+        s = self.system
+        e = dict(self._pre)
+        e["kinetic_translational"] = 0.5 * float(np.sum(s.mass[:, None] * self._v_prev
+                                                        * s.half_step_velocities))
+        if e["kinetic_rotational"]:
+            e["kinetic_rotational"] = 0.5 * float(np.sum(s.inertia[:, None] * self._w_prev
+                                                         * s.angular_velocities))
+        e["kinetic"] = e["kinetic_translational"] + e["kinetic_rotational"]
+        e["total"] = e["kinetic"] + e["elastic"]
+        return e
+
+
+class ContinuumSide:
+    """Continuum participant (``fem.explicit.ExplicitSolver``). ``nodes``: (n_I,) local node
+    indices of the overlap subset, in the tie's column order."""
+
+    def __init__(self, solver, nodes):
+        self.solver = solver
+        self.nodes = np.ascontiguousarray(nodes, dtype=np.int32)
+        self._dv = np.zeros((len(self.nodes), 3))
+
+    def stable_dt(self) -> float:
+        return self.solver.stable_dt()
+
+    def request_energies(self) -> None:
+        """The solver books its energies every step: nothing to prepare."""
+
+    def kick(self, dt: float) -> None:
+        self.solver.kick(dt)
+
+    def overlap_velocity(self, out: np.ndarray) -> np.ndarray:
+        return self.solver.get_velocities(self.nodes, out)
+
+    def correct_overlap_velocity(self, dv: np.ndarray) -> None:
+        self.solver.correct_velocities(self.nodes, dv)
+
+    def drift(self, dt: float) -> None:
+        self.solver.drift(dt)
+
+    def overlap_inverse_mass(self) -> np.ndarray:
+        out = np.zeros((len(self.nodes), 3))
+        return self.solver.get_inverse_masses(self.nodes, out)
+
+    def energies(self) -> dict:
+        """Weighted kinetic (product form, see the module) + stored elastic energy (J) at
+        t_n of the last step; ``kinetic_mean_velocity`` is the solver's own kinetic energy.
+
+        The ties' corrections are booked by the solver as external work; the coupled
+        balance needs the plain sum, so ``total`` leaves them out.
+        """
+        f = self.solver
+        e = f.energies()
+        state = f.state()
+        owned = 3 * f.n_owned_nodes
+        kin = 0.5 * float(np.sum((f.m * state["v_old"] * state["v"])[:owned]))
+        if f.comm.size > 1:
+            kin = f.comm.allreduce(kin)
+        return dict(e, kinetic_mean_velocity=e["kinetic"], kinetic=kin,
+                    total=kin + e["stored_elastic"])
+
+    def checkpoint(self):
+        return self.solver.state()
+
+    def restore(self, state) -> None:
+        self.solver.set_state(state)
