@@ -55,10 +55,11 @@ def test_checkpoint_file_restores_bit_identically(tmp_path):
     again.load_checkpoint(path)
     again.advance(n)
     a, b = _state(one), _state(again)
-    # the log's time stamps are t_start + k dt, summed from another start after the
-    # restore: equal to 1 ulp (measured 2.2e-16), not a state difference
-    np.testing.assert_allclose(b["log"][:, 0], a["log"][:, 0], rtol=4.5e-16, atol=0)
+    # the log's time stamps are t_start + the chunks' elapsed time, summed from another
+    # start after the restore: equal to a few ulp (measured 9.5e-16), not a state difference
+    np.testing.assert_allclose(b["log"][:, 0], a["log"][:, 0], rtol=3e-15, atol=0)
     b["log"], a["log"] = b["log"][:, 1:], a["log"][:, 1:]
+    assert b.pop("t") == pytest.approx(a.pop("t"), rel=3e-15)   # the same sum (measured 7e-16)
     for key in a:
         np.testing.assert_array_equal(np.asarray(b[key]), np.asarray(a[key]), err_msg=key)
     assert again._dt_limit == one._dt_limit
