@@ -24,14 +24,48 @@ def bar_mesh(comm, length: float, width: float, mesh_size: float):
     return mesh.create_box(comm, [np.zeros(3), np.array([length, width, width])], n)
 
 
+def representative_size(msh) -> float:
+    """Measured element size of a tetrahedral mesh: ``h = (V / N)^(1/3)`` (m), V the mesh
+    volume and N the number of cells, both global (collective).
+
+    The representative grid size of grid-convergence studies (Roache 1998; ASME V&V 20):
+    it follows what the mesher produced, not the nominal size it was asked for (gmsh's
+    cells differ from the target by a mesh-dependent factor).
+    """
+    from mpi4py import MPI
+
+    from fem import kernels
+
+    n_local = msh.topology.index_map(3).size_local
+    cells = msh.geometry.dofmap.array.reshape(-1, 4)[:n_local].astype(np.int32)
+    vol = float(np.abs(kernels.signed_volumes6(cells, msh.geometry.x)).sum()) / 6.0
+    vol, n = msh.comm.allreduce(np.array([vol, float(n_local)]), op=MPI.SUM)
+    return float((vol / n) ** (1.0 / 3.0))
+
+
 def bar_conditions(far_end: str = "free", pulse_duration: float = 40e-6,
-                   traction: float = 1e6) -> list:
-    """Steel-bar wave set-up: lateral rollers (uniaxial strain: a pure P wave), a half-sine
-    traction pulse on x-min, and the far end x-max ``free``, ``fixed`` or ``absorbing``."""
+                   traction: float = 1e6, wave: str = "P") -> list:
+    """Steel-bar plane-wave set-up: a half-sine traction pulse on x-min, the far end x-max
+    ``free``, ``fixed`` or ``absorbing``, and lateral conditions that make the 1D plane wave
+    the exact solution.
+
+    ``wave="P"``: lateral rollers (normal component held: uniaxial strain), traction along
+    x. ``wave="S"``: x and z held on the four lateral faces, y free everywhere, traction
+    along y: u = (0, u_y(x, t), 0) has sigma_yy = sigma_yz = 0, so the free y motion of the
+    lateral faces is exact and the pulse is a plane S wave at normal incidence on x-max.
+    """
     from fem import bcs
 
-    conds = [bcs.Roller(f) for f in ("y-min", "y-max", "z-min", "z-max")]
-    conds.append(bcs.Traction("x-min", (traction, 0.0, 0.0), bcs.HalfSine(1.0, pulse_duration)))
+    lateral = ("y-min", "y-max", "z-min", "z-max")
+    if wave == "P":
+        conds = [bcs.Roller(f) for f in lateral]
+        value = (traction, 0.0, 0.0)
+    elif wave == "S":
+        conds = [bcs.Roller(f, c) for f in lateral for c in (0, 2)]
+        value = (0.0, traction, 0.0)
+    else:
+        raise InputError(f"wave: expected P or S, got {wave!r}")
+    conds.append(bcs.Traction("x-min", value, bcs.HalfSine(1.0, pulse_duration)))
     if far_end == "fixed":
         conds.append(bcs.Fixed("x-max"))
     elif far_end == "absorbing":
@@ -71,7 +105,7 @@ def p_wave_arrival_time(mesh_size: float, degree: int = 1, length: float = 1.0,
 
     Returns:
         dict: arrival_time, reference (L/vP), error (relative), dofs, cells, dt, steps,
-        wall_time (s), mesh_size.
+        wall_time (s), mesh_size, measured_size (``representative_size``, m).
     """
     from mpi4py import MPI
 
@@ -103,18 +137,20 @@ def p_wave_arrival_time(mesh_size: float, degree: int = 1, length: float = 1.0,
     return dict(arrival_time=arrival, reference=reference, error=arrival / reference - 1.0,
                 dofs=3 * solver.V.dofmap.index_map.size_global,
                 cells=comm.allreduce(solver.n_cells, op=MPI.SUM), dt=dt, steps=steps,
-                wall_time=time.perf_counter() - start, mesh_size=mesh_size)
+                wall_time=time.perf_counter() - start, mesh_size=mesh_size,
+                measured_size=representative_size(msh))
 
 
 def reflection_energy_ratio(far_end: str = "absorbing", mesh_size: float = 0.0125,
                             length: float = 1.0, width: float = 0.1,
                             pulse_duration: float = 40e-6, dt_factor: float = 0.8,
-                            material=None, comm=None) -> dict:
-    """Energy of the wave reflected by the far end of the roller bar over the incident energy.
+                            material=None, comm=None, wave: str = "P") -> dict:
+    """Energy of the wave reflected by the far end of the bar over the incident energy.
 
     The incident energy is the bar's energy (kinetic + stored) just after the pulse has been
     applied; the reflected energy is what remains in the bar once the reflected pulse has
-    left the far end (t = 1.5 L/vP + T, before it returns to x = 0 at 2 L/vP).
+    left the far end (t = 1.5 L/c + T, before it returns to x = 0 at 2 L/c), with c = vP
+    or vS for ``wave`` "P" or "S" (``bar_conditions``).
 
     Returns:
         dict: ratio, incident (J), reflected (J), absorbed (dissipated by dashpots, J),
@@ -130,11 +166,13 @@ def reflection_energy_ratio(far_end: str = "absorbing", mesh_size: float = 0.012
     material = material or STEEL
     msh = bar_mesh(comm, length, width, mesh_size)
     ft, ids = bcs.box_facet_tags(msh)
-    solver = ExplicitSolver(msh, material, bar_conditions(far_end, pulse_duration), ft, ids)
+    solver = ExplicitSolver(msh, material, bar_conditions(far_end, pulse_duration, wave=wave),
+                            ft, ids)
+    c = material.vP if wave == "P" else material.vS
     dt = dt_factor * solver.stable_dt()
     t_inc = pulse_duration + 2 * dt
-    t_ref = 1.5 * length / material.vP + pulse_duration
-    if t_ref >= 2.0 * length / material.vP:
+    t_ref = 1.5 * length / c + pulse_duration
+    if t_ref >= 2.0 * length / c:
         raise InputError("reflection: pulse too long for the bar (reflection would return)")
     solver.advance(dt, int(math.ceil(t_inc / dt)) + 1)
     e = solver.energies()
