@@ -11,6 +11,10 @@ and the corrections are Δv_a = −λ'_a/m̃_a, Δv_I = +(Nᵀλ')_I/M̃_I, so g
 symmetric positive definite (1/m̃ > 0); it is factorised once (scipy sparse LU of the
 assembled matrix: its bandwidth follows the automata's order) and reused every step.
 A prescribed continuum dof has 1/M̃ = 0: the automata follow it and it does not move.
+A prescribed automaton component (1/m̃ = 0) is held on both sides: its row is left out of
+that component's system (λ = 0 there); the continuum near it must be held by its own
+conditions (e.g. rollers on a lateral face of a bar, where the automaton's row would
+otherwise carry the lattice's free-surface force into the continuum's interior nodes).
 
 A lumped (row-sum) operator is not offered: design/coupling.md measured it dissipative
 and not patch-test exact.
@@ -30,7 +34,8 @@ class VelocityTie:
     Args:
         interpolation: (n_a, n_I) sparse P1 interpolation N (rows: automata, columns:
             overlap nodes); each row's weights sum to 1.
-        inv_mass_a: (n_a, 3) inverse weighted automaton masses (1/kg), > 0.
+        inv_mass_a: (n_a, 3) inverse weighted automaton masses (1/kg), > 0, or 0 on a
+            prescribed component (left out of the tie).
         inv_mass_I: (n_I, 3) inverse weighted nodal masses (1/kg), >= 0 (0 = prescribed).
     """
 
@@ -43,12 +48,16 @@ class VelocityTie:
         if self.inv_a.shape != (n_a, 3) or self.inv_I.shape != (n_I, 3):
             raise InputError(f"coupling: inverse masses of shape {self.inv_a.shape}, "
                              f"{self.inv_I.shape} do not match N {self.N.shape}")
-        if not np.all(self.inv_a > 0):
-            raise InputError("coupling: every tied automaton needs a positive weighted mass")
+        if not np.all(self.inv_a >= 0) or np.any(np.all(self.inv_a == 0, axis=1)):
+            raise InputError("coupling: every tied automaton needs a positive weighted mass "
+                             "(0 only on prescribed components)")
+        self._rows = [np.flatnonzero(self.inv_a[:, c] > 0) for c in range(3)]
         rows = np.asarray(self.N.sum(axis=1)).ravel()
         if n_a and np.max(np.abs(rows - 1.0)) > 1e-9:
             raise InputError(f"coupling: interpolation rows must sum to 1 (worst "
                              f"{rows[np.argmax(np.abs(rows - 1))]:.6g})")
+        held = self.inv_a == 0
+        self._held = held if held.any() else None
         self._solvers = self._factorise()
         self._g = np.zeros((n_a, 3))
         self._lam = np.zeros((n_a, 3))
@@ -60,7 +69,9 @@ class VelocityTie:
         return self.N.shape[0]
 
     def _operator(self, c: int):
-        A = sp.diags(self.inv_a[:, c]) + self.N @ sp.diags(self.inv_I[:, c]) @ self.NT
+        r = self._rows[c]
+        Nr = self.N[r]
+        A = sp.diags(self.inv_a[r, c]) + Nr @ sp.diags(self.inv_I[:, c]) @ Nr.T
         return A.tocsc()
 
     def _factorise(self):
@@ -82,6 +93,8 @@ class VelocityTie:
         out = self._g if out is None else out
         out[:] = v_a
         out -= self.N @ v_I
+        if self._held is not None:
+            out[self._held] = 0.0              # held components are not tied
         return out
 
     def solve(self, v_a: np.ndarray, v_I: np.ndarray):
@@ -91,7 +104,14 @@ class VelocityTie:
         """
         g = self.residual(v_a, v_I)
         for c, (kind, op) in enumerate(self._solvers):
-            self._lam[:, c] = op * g[:, c] if kind == "diag" else op.solve(g[:, c])
+            r = self._rows[c]
+            if kind == "diag":
+                self._lam[:, c] = 0.0
+            elif len(r) == self.n_tied:
+                self._lam[:, c] = op.solve(g[:, c])
+            else:
+                self._lam[:, c] = 0.0
+                self._lam[r, c] = op.solve(g[r, c])
         np.multiply(self._lam, self.inv_a, out=self.dv_a)
         np.negative(self.dv_a, out=self.dv_a)
         np.multiply(self.NT @ self._lam, self.inv_I, out=self.dv_I)

@@ -62,8 +62,12 @@ class DiscreteSide:
         inv = 1.0 / self.system.mass[self.tied]
         out = np.repeat(inv[:, None], 3, axis=1)
         mask = self.system.bc_mask
-        if mask.shape[0] == self.system.n and np.any(mask[self.tied, :3]):
-            raise InputError("coupling: tied automata must not have prescribed velocities")
+        if mask.shape[0] == self.system.n:
+            held = mask[self.tied, :3] != 0
+            if np.any(held.all(axis=1)):
+                raise InputError("coupling: a tied automaton must keep at least one free "
+                                 "velocity component (prescribed in all three)")
+            out[held] = 0.0       # held on both sides: left out of the tie (constraint.py)
         return out
 
     def energies(self) -> dict:
