@@ -20,7 +20,14 @@ A Gaussian-modulated cosine u = A exp(−ξ²/(2σ²)) cos(k ξ) travels one way
 v at t = −Δt/2 come from the discrete dispersion of the side it starts in (its phase speed
 ω/k and group speed dω/dk, ω from the Rayleigh quotient of that side's own stiffness for
 the plane mode and the leapfrog relation sin(ωΔt/2) = Ω Δt/2), so no counter-travelling
-part is launched.
+part is launched. An S packet in the automata is emitted instead by their driven x-min
+row (``drive_from_x_min``): their tangential springs are incremental, so a displaced
+lattice with an empty pair history is no travelling wave.
+
+What the windows see besides the overlap: the continuum's irregular P1 mesh scatters a
+plane wave into a wake that stays behind it (about 1 % of a 10 h packet's energy over its
+path here), and it barely carries λ ≤ 6 h at all; ``model="fem"`` runs the same bar all
+continuum (the zone meshed with the overlap's elements) to measure that alone.
 
 Energies are measured in windows away from the overlap in the leapfrog invariant form
 E_{n} = ½ v_{n−1/2}·M v_{n+1/2} + U(x_n) (conserved exactly by a linear leapfrog system):
@@ -383,13 +390,55 @@ def launch(model, wave: str, direction: str, wavelength: float, sigma: float) ->
     return {"omega": w, "phase_speed": cp, "group_speed": cg, "x0": x0}
 
 
-def record_time(layout: Layout, sigma: float, margin: float, speed: float) -> float:
+def record_time(layout: Layout, sigma: float, margin: float, speed: float,
+                start: float | None = None) -> float:
     """Time (s) when the reflected packet's front (3 σ ahead of its centre) reaches the
-    source side's far end less ``margin``: its centre travels 4.5 σ to the overlap and
-    back (``speed``: the source side's group speed, m/s). The transmitted packet has
-    then gone (side − 7.5 σ − margin) + 4.5 σ beyond the overlap at the source's speed."""
+    source side's far end less ``margin``: its centre travels ``start`` (default 4.5 σ)
+    to the overlap and back (``speed``: the source side's group speed, m/s)."""
     side = float(layout.zone[1][0])
-    return (side - margin - 3.0 * sigma + 4.5 * sigma) / speed
+    start = 4.5 * sigma if start is None else start
+    return (side - margin - 3.0 * sigma + start) / speed
+
+
+def drive_from_x_min(model, wavelength: float, sigma: float) -> dict:
+    """Emit an S packet (polarised y) into the automata from their x-min row: its y
+    velocity prescribed as V exp(−(t − t_c)²/(2τ²)) cos(ω (t − t_c)), τ = σ/c_S,
+    t_c = 3 τ, ω = c_S k (k = 2π/λ: the wavelength is the continuum's at that frequency),
+    then held at zero (a fixed end the record never reaches again).
+
+    Needed for S from the automata: their tangential springs are incremental (the pair
+    history integrates the relative rotation-corrected velocity), so a displaced lattice
+    with an empty history is not a travelling wave; a driven row lets the lattice build
+    its own. Returns ``group_speed`` (m/s, of the energy centroid over the last σ/c_S of
+    the run-out), ``phase_speed`` (nominal c_S) and ``distance`` (m, centre to the overlap
+    when the energy is measured)."""
+    s, lay, dt = model.system, model.layout, model.step.dt
+    mat = s.bodies[0].material
+    c = math.sqrt(mat.G / mat.rho)
+    k = 2.0 * math.pi / wavelength
+    w, tau = c * k, sigma / c
+    row = np.flatnonzero(s.reference_positions[:, 0] < lay.d)
+    amp = AMPLITUDE * w
+    n_emit = int(math.ceil(6.0 * tau / dt))
+    for n in range(n_emit):
+        t = (n + 0.5) * dt - 3.0 * tau          # the step's velocity lives at its half step
+        vy = amp * math.exp(-0.5 * (t / tau) ** 2) * math.cos(w * t)
+        s.prescribe_velocity(row, np.array([0.0, vy, 0.0]), components=(1,), set_current=False)
+        model.step.step()
+    s.prescribe_velocity(row, np.zeros(3), components=(1,), set_current=False)
+    x1 = _zone_centroid(model)
+    n_probe = max(int(tau / dt), 2)
+    model.step.advance(n_probe - 1, check_every=n_probe, sample=False)
+    x2 = _zone_centroid(model)
+    cg = (x2 - x1) / (n_probe * dt)
+    return {"omega": w, "phase_speed": c, "group_speed": cg,
+            "distance": float(lay.zone[1][0]) - x2}
+
+
+def _zone_centroid(model) -> float:
+    """x (m) of the energy centroid of the free automata (one step taken)."""
+    e = item_energies(model)
+    return float(np.sum(e["x_automata"] * e["e_automata"]) / np.sum(e["e_automata"]))
 
 
 def wave_transmission(wave: str = "p", direction: str = "mca-to-fem", wavelength="12h",
@@ -430,12 +479,18 @@ def wave_transmission(wave: str = "p", direction: str = "mca-to-fem", wavelength
     else:
         bar = FemBar(layout, wave, material, dt_factor)
     t_build = time.perf_counter() - t0
-    speeds = launch(bar, wave, direction, lam, sigma)
     margin = 2.0 * d
     src, far = ("zone", "far") if direction == "mca-to-fem" else ("far", "zone")
-    E0 = window_energies(bar, margin)[src]
+    if wave == "s" and direction == "mca-to-fem" and kind == "hybrid":
+        speeds = drive_from_x_min(bar, lam, sigma)
+        E0 = window_energies(bar, margin)[src]
+        t_end = record_time(layout, sigma, margin, speeds["group_speed"],
+                            start=speeds["distance"])
+    else:
+        speeds = launch(bar, wave, direction, lam, sigma)
+        E0 = window_energies(bar, margin)[src]
+        t_end = record_time(layout, sigma, margin, speeds["group_speed"])
     total0, diss0 = bar.step.energies()["total"], bar.solver.energies()["dissipated"]
-    t_end = record_time(layout, sigma, margin, speeds["group_speed"])
     n_steps = int(t_end / bar.step.dt)
     bar.step.advance(max(n_steps - 2, 1), check_every=50)
     e_end = window_energies(bar, margin)
@@ -482,3 +537,44 @@ def run_cli(args) -> dict:
                                           "record", "model")
             if getattr(args, k, None) is not None}
     return wave_transmission(args.wave, args.direction, args.wavelength, **opts)
+
+
+def curve(wave_kinds=("p",), directions=DIRECTIONS, over_h=(4, 6, 8, 10, 15, 20),
+          reference: bool = True, **options) -> list:
+    """Rows of ``wave_transmission`` over wavelengths ``over_h`` (overlap element sizes),
+    for each wave and direction, each followed by the all-continuum reference when
+    ``reference``."""
+    rows = []
+    for wave in wave_kinds:
+        for direction in directions:
+            for n in over_h:
+                models = ("hybrid", "fem") if reference else ("hybrid",)
+                for kind in models:
+                    rows.append(wave_transmission(wave, direction, f"{n}h", model=kind, **options))
+    return rows
+
+
+def _format(row) -> str:
+    return (f"{row['wave']} {row['direction']:>10} {row['model']:>6} "
+            f"{row['wavelength_over_element']:5.1f} {row['wavelength_over_automaton']:5.1f} "
+            f"{row['reflected_energy_fraction']:10.3e} {row['transmitted_energy_fraction']:8.4f} "
+            f"{row['absorbed_energy_fraction']:10.3e} {row['far_end_absorbed_fraction']:9.2e} "
+            f"{row['automata']:5d} {row['cells']:6d} {row['wall_s']:6.1f}")
+
+
+if __name__ == "__main__":       # python -m hybrid.coupling.waves p,s 4,6,10 [key=value ...]
+    import sys
+
+    kinds = tuple(sys.argv[1].split(",")) if len(sys.argv) > 1 else ("p",)
+    lams = tuple(float(v) for v in sys.argv[2].split(",")) if len(sys.argv) > 2 else (4, 6, 8, 10, 15, 20)
+    opts = {}
+    for item in sys.argv[3:]:
+        key, val = item.split("=")
+        opts[key] = int(val) if key in ("cells_across", "overlap_rows") else float(val)
+    print("wave direction model λ/h λ/d reflected transmitted absorbed far_end automata cells wall_s")
+    for wave in kinds:
+        for direction in DIRECTIONS:
+            for n in lams:
+                for kind in ("hybrid", "fem"):
+                    print(_format(wave_transmission(wave, direction, f"{n:g}h", model=kind, **opts)),
+                          flush=True)
