@@ -400,21 +400,22 @@ def record_time(layout: Layout, sigma: float, margin: float, speed: float,
     return (side - margin - 3.0 * sigma + start) / speed
 
 
-def drive_from_x_min(model, wavelength: float, sigma: float) -> dict:
-    """Emit an S packet (polarised y) into the automata from their x-min row: its y
-    velocity prescribed as V exp(−(t − t_c)²/(2τ²)) cos(ω (t − t_c)), τ = σ/c_S,
-    t_c = 3 τ, ω = c_S k (k = 2π/λ: the wavelength is the continuum's at that frequency),
-    then held at zero (a fixed end the record never reaches again).
+def drive_from_x_min(model, wave: str, wavelength: float, sigma: float) -> dict:
+    """Emit a packet into the automata from their x-min row: its velocity component
+    (x for P, y for S) prescribed as V exp(−(t − t_c)²/(2τ²)) cos(ω (t − t_c)), τ = σ/c,
+    t_c = 3 τ, ω = c k (c = c_P or c_S, k = 2π/λ: the wavelength is the continuum's at
+    that frequency), then held at zero (a fixed end the record never reaches again).
 
-    Needed for S from the automata: their tangential springs are incremental (the pair
-    history integrates the relative rotation-corrected velocity), so a displaced lattice
-    with an empty history is not a travelling wave; a driven row lets the lattice build
-    its own. Returns ``group_speed`` (m/s, of the energy centroid over the last σ/c_S of
-    the run-out), ``phase_speed`` (nominal c_S) and ``distance`` (m, centre to the overlap
-    when the energy is measured)."""
+    Needed for S, and for P in packings with oblique bonds: the automata's tangential
+    springs are incremental (the pair history integrates the relative, rotation-corrected
+    velocity), so a displaced lattice with an empty history is not a travelling wave; a
+    driven row lets the lattice build its own. Returns ``group_speed`` (m/s, of the energy
+    centroid over τ of the run-out), ``phase_speed`` (nominal c) and ``distance`` (m,
+    centre to the overlap when the energy is measured)."""
     s, lay, dt = model.system, model.layout, model.step.dt
     mat = s.bodies[0].material
-    c = math.sqrt(mat.G / mat.rho)
+    comp = 0 if wave == "p" else 1
+    c = math.sqrt((mat.K + 4.0 * mat.G / 3.0) / mat.rho) if wave == "p" else math.sqrt(mat.G / mat.rho)
     k = 2.0 * math.pi / wavelength
     w, tau = c * k, sigma / c
     row = np.flatnonzero(s.reference_positions[:, 0] < lay.d)
@@ -422,10 +423,11 @@ def drive_from_x_min(model, wavelength: float, sigma: float) -> dict:
     n_emit = int(math.ceil(6.0 * tau / dt))
     for n in range(n_emit):
         t = (n + 0.5) * dt - 3.0 * tau          # the step's velocity lives at its half step
-        vy = amp * math.exp(-0.5 * (t / tau) ** 2) * math.cos(w * t)
-        s.prescribe_velocity(row, np.array([0.0, vy, 0.0]), components=(1,), set_current=False)
+        vel = np.zeros(3)
+        vel[comp] = amp * math.exp(-0.5 * (t / tau) ** 2) * math.cos(w * t)
+        s.prescribe_velocity(row, vel, components=(comp,), set_current=False)
         model.step.step()
-    s.prescribe_velocity(row, np.zeros(3), components=(1,), set_current=False)
+    s.prescribe_velocity(row, np.zeros(3), components=(comp,), set_current=False)
     x1 = _zone_centroid(model)
     n_probe = max(int(tau / dt), 2)
     model.step.advance(n_probe - 1, check_every=n_probe, sample=False)
@@ -445,8 +447,8 @@ def wave_transmission(wave: str = "p", direction: str = "mca-to-fem", wavelength
                       packing: str = "sc", rotation: str = "explicit", d: float = 1e-3,
                       width: float = 1.0, cells_across: int = 4, overlap_rows: int = 3,
                       h_overlap: float | None = None, h: float | None = None,
-                      record: float = 1.0, model: str = "hybrid", dt_factor: float = 0.9,
-                      material=None) -> dict:
+                      record: float = 1.0, model: str = "hybrid", source: str = "auto",
+                      dt_factor: float = 0.9, material=None) -> dict:
     """Reflected / transmitted / absorbed energy fractions of a packet crossing the overlap.
 
     Args:
@@ -458,6 +460,9 @@ def wave_transmission(wave: str = "p", direction: str = "mca-to-fem", wavelength
             record: side lengths (and record) in units of the shortest (see bar_layout).
         model: "hybrid", or "fem" for the all-continuum reference on the same size field
             (its zone meshed with the overlap's elements): the mesh's own reflection.
+        source: how a packet starts in the automata: "preset" (u, v of the lattice's
+            plane mode; exact for P in simple cubic only), "driven" (``drive_from_x_min``)
+            or "auto" (preset where exact, else driven).
 
     Returns the figures of ``hybrid lab wave-transmission``: fractions of the incident
     energy E0 (measured in the source window at t = 0) found in the source window
@@ -481,8 +486,11 @@ def wave_transmission(wave: str = "p", direction: str = "mca-to-fem", wavelength
     t_build = time.perf_counter() - t0
     margin = 2.0 * d
     src, far = ("zone", "far") if direction == "mca-to-fem" else ("far", "zone")
-    if wave == "s" and direction == "mca-to-fem" and kind == "hybrid":
-        speeds = drive_from_x_min(bar, lam, sigma)
+    source = _choice("source", source, ("auto", "preset", "driven"))
+    if source == "auto":
+        source = "driven" if (wave == "s" or packing != "sc") else "preset"
+    if direction == "mca-to-fem" and kind == "hybrid" and source == "driven":
+        speeds = drive_from_x_min(bar, wave, lam, sigma)
         E0 = window_energies(bar, margin)[src]
         t_end = record_time(layout, sigma, margin, speeds["group_speed"],
                             start=speeds["distance"])
@@ -500,7 +508,8 @@ def wave_transmission(wave: str = "p", direction: str = "mca-to-fem", wavelength
     far_end = (bar.solver.energies()["dissipated"] - diss0) / E0
     R, T = e_end[src] / E0, e_end[far] / E0 + (far_end if src == "zone" else 0.0)
     out = {"wave": wave, "direction": direction, "model": kind, "packing": packing,
-           "rotation": rotation, "wavelength": lam, "wavelength_over_element": lam / h_ov,
+           "rotation": rotation, "source": source if direction == "mca-to-fem" else "preset",
+           "wavelength": lam, "wavelength_over_element": lam / h_ov,
            "wavelength_over_automaton": lam / d, "element_size": h_ov, "automaton_size": d,
            "far_element_size": layout.h, "packet_sigma": sigma,
            "reflected_energy_fraction": R, "transmitted_energy_fraction": T,
@@ -534,7 +543,7 @@ def run_cli(args) -> dict:
                          f"step (hybrid.coupling.model); got {substeps!r}")
     opts = {k: getattr(args, k) for k in ("packing", "d", "width", "cells_across",
                                           "overlap_rows", "h_overlap", "h", "rotation",
-                                          "record", "model")
+                                          "record", "model", "source")
             if getattr(args, k, None) is not None}
     return wave_transmission(args.wave, args.direction, args.wavelength, **opts)
 

@@ -103,11 +103,22 @@ def test_p_packet_of_10h_passes_from_the_continuum_into_the_automata():
     assert abs(r["absorbed_energy_fraction"]) < 0.003
 
 
+def test_p_packet_of_4d_passes_with_overlap_elements_of_half_an_automaton():
+    """λ = 4 d with h = d/2 in the overlap and beyond (λ = 8 h): the issue's < 5 %."""
+    r = waves.wave_transmission("p", "mca-to-fem", "4d", h_overlap=0.5e-3, **SMALL)
+    # measured R 2.04e-2, T 0.9725 (0.488 of it taken by the absorbing far end), rest 7.1e-3
+    assert r["reflected_energy_fraction"] < 0.03
+    assert r["transmitted_energy_fraction"] > 0.96
+    assert abs(r["absorbed_energy_fraction"]) < 0.015
+
+
+@pytest.mark.slow
 def test_p_packet_of_4d_reflects_more_than_the_issue_allows():
     """λ = 4 d = 4 h: the issue wants < 5 % reflected; a 3-D irregular P1 mesh of h = d
     does not carry 4 h (the all-continuum reference on the same mesh keeps 89 % of such a
     packet in its source window), and the overlap sends 10 % back. Pins the figure the
-    closing note quotes: short waves need finer overlap elements or damping."""
+    closing note quotes: short waves need finer overlap elements (the test above) or
+    damping."""
     r = waves.wave_transmission("p", "mca-to-fem", "4d", **SMALL)
     # measured R 0.100, T 0.809 (0.079 of it taken by the absorbing far end), rest 0.091
     assert 0.07 < r["reflected_energy_fraction"] < 0.14
@@ -130,3 +141,14 @@ def test_s_packet_of_10h_both_directions():
     # measured: hybrid R 1.61e-2, T 0.9827; reference R 1.25e-2
     assert back["reflected_energy_fraction"] < ref["reflected_energy_fraction"] + 0.006
     assert back["transmitted_energy_fraction"] > 0.975
+
+
+@pytest.mark.slow
+def test_driven_and_preset_p_packets_agree():
+    """The two ways of starting a P packet in simple cubic automata: the preset plane mode
+    and the driven x-min row (nominal λ: the continuum's at the drive frequency, 9 % longer
+    than the lattice's) give the same small reflection at 10 h."""
+    driven = waves.wave_transmission("p", "mca-to-fem", "10h", source="driven", **SMALL)
+    # measured R 9.9e-4 (preset 1.25e-3), T 0.9985
+    assert driven["reflected_energy_fraction"] < 0.003
+    assert driven["transmitted_energy_fraction"] > 0.997
