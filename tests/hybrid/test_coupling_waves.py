@@ -37,6 +37,24 @@ def test_run_cli_refuses_substeps_and_bad_choices():
         waves.wave_transmission("q", "mca-to-fem", "10h")
 
 
+def test_run_cli_returns_the_issue_keys():
+    """The CLI entry on the cheap all-continuum reference (same keys as the hybrid)."""
+    import argparse
+
+    args = argparse.Namespace(wave="p", direction="fem-to-mca", wavelength="15h", substeps=1,
+                              packing=None, cells_across=3, model="fem")
+    r = waves.run_cli(args)
+    for key in ("reflected_energy_fraction", "transmitted_energy_fraction",
+                "absorbed_energy_fraction", "wavelength_over_element",
+                "wavelength_over_automaton", "element_size", "automaton_size", "wall_s",
+                "automata", "cells"):
+        assert key in r
+    assert r["wavelength_over_element"] == pytest.approx(15.0)
+    # the mesh's own wake at 15 h: measured 1.6e-3 of the packet left behind
+    assert r["reflected_energy_fraction"] < 5e-3
+    assert r["transmitted_energy_fraction"] > 0.99
+
+
 def test_tie_leaves_held_components_out():
     """A zero automaton inverse mass on a component (prescribed there) drops that row from
     the component's system: no correction there, the other components tied exactly."""
