@@ -1,20 +1,23 @@
 """Velocity ties of overlap automata to the interpolated continuum, with exact multipliers.
 
-For overlap automaton a (weighted inverse mass 1/m̃_a) hosted by continuum cell e with P1
-weights N_I(X_a) (fixed, from the reference configuration), the constraint is
+For overlap automaton a (weighted mass m̃_a) hosted by continuum cell e with P1 weights
+N_I(X_a) (fixed, from the reference configuration), the constraint is
 g_a = v_a − Σ_I N_I(X_a) v_I = 0 per component. With trial half-step velocities v*, the
-multipliers (impulses per unit of dt, folded into λ') solve, per component c,
+multipliers solve, per component,
 
-    A_c λ'_c = g*_c,     A_c = diag(1/m̃_a,c) + N diag(1/M̃_I,c) Nᵀ,
+    A λ' = g*,     A = diag(1/m̃_a) + N diag(1/M̃_I) Nᵀ,
 
-and the corrections are Δv_a = −λ'_a/m̃_a, Δv_I = +(Nᵀλ')_I/M̃_I, so g = 0 after them. A_c is
-symmetric positive definite (1/m̃ > 0); it is factorised once (scipy sparse LU of the
-assembled matrix: its bandwidth follows the automata's order) and reused every step.
-A prescribed continuum dof has 1/M̃ = 0: the automata follow it and it does not move.
-A prescribed automaton component (1/m̃ = 0) is held on both sides: its row is left out of
-that component's system (λ = 0 there); the continuum near it must be held by its own
-conditions (e.g. rollers on a lateral face of a bar, where the automaton's row would
-otherwise carry the lattice's free-surface force into the continuum's interior nodes).
+and the corrections are Δv_a = −λ'_a/m̃_a, Δv_I = +(Nᵀλ')_I/M̃_I, so that g = 0 after them.
+A is n_a × n_a and, since every node is shared by tens of automata, far from sparse; the
+same corrections follow from the Woodbury identity with a system the size of the overlap
+nodes instead:
+
+    (diag(M̃) + Nᵀ diag(m̃) N) Δv_I = Nᵀ diag(m̃) g*,     Δv_a = N Δv_I − g*,
+
+i.e. the new nodal velocities conserve the momentum of nodes and tied automata together
+(M̃ v_I + Nᵀ m̃ v_a) and the tied automata take the interpolated velocity. The nodal matrix
+has the sparsity of a P1 mass matrix; it is factorised once (scipy sparse LU) and reused
+every step. A prescribed continuum dof (1/M̃ = 0) is not corrected: its column drops out.
 
 A lumped (row-sum) operator is not offered: design/coupling.md measured it dissipative
 and not patch-test exact.
@@ -35,7 +38,10 @@ class VelocityTie:
         interpolation: (n_a, n_I) sparse P1 interpolation N (rows: automata, columns:
             overlap nodes); each row's weights sum to 1.
         inv_mass_a: (n_a, 3) inverse weighted automaton masses (1/kg), > 0, or 0 on a
-            prescribed component (left out of the tie).
+            prescribed component: that row is left out of the component's tie (held on both
+            sides; the continuum near it must be held by its own conditions, e.g. rollers on
+            a bar's lateral face, where a tie would carry the lattice's free-surface force
+            of that row into the continuum's interior nodes).
         inv_mass_I: (n_I, 3) inverse weighted nodal masses (1/kg), >= 0 (0 = prescribed).
     """
 
@@ -51,16 +57,17 @@ class VelocityTie:
         if not np.all(self.inv_a >= 0) or np.any(np.all(self.inv_a == 0, axis=1)):
             raise InputError("coupling: every tied automaton needs a positive weighted mass "
                              "(0 only on prescribed components)")
-        self._rows = [np.flatnonzero(self.inv_a[:, c] > 0) for c in range(3)]
+        held = self.inv_a == 0
+        self._held = held if held.any() else None
         rows = np.asarray(self.N.sum(axis=1)).ravel()
         if n_a and np.max(np.abs(rows - 1.0)) > 1e-9:
             raise InputError(f"coupling: interpolation rows must sum to 1 (worst "
                              f"{rows[np.argmax(np.abs(rows - 1))]:.6g})")
-        held = self.inv_a == 0
-        self._held = held if held.any() else None
+        self.mass_a = np.divide(1.0, self.inv_a, out=np.zeros_like(self.inv_a),
+                                where=self.inv_a > 0)      # a held row drops out: mass 0
         self._solvers = self._factorise()
         self._g = np.zeros((n_a, 3))
-        self._lam = np.zeros((n_a, 3))
+        self._p = np.zeros((n_I, 3))
         self.dv_a = np.zeros((n_a, 3))
         self.dv_I = np.zeros((n_I, 3))
 
@@ -68,23 +75,18 @@ class VelocityTie:
     def n_tied(self) -> int:
         return self.N.shape[0]
 
-    def _operator(self, c: int):
-        r = self._rows[c]
-        Nr = self.N[r]
-        A = sp.diags(self.inv_a[r, c]) + Nr @ sp.diags(self.inv_I[:, c]) @ Nr.T
-        return A.tocsc()
-
     def _factorise(self):
-        """One factorisation per distinct component operator (usually one for all three)."""
+        """Per component: (free nodes, LU of the nodal system over them); components with
+        the same masses and the same prescribed dofs share one factorisation."""
         solvers, seen = [], {}
         for c in range(3):
-            key = (self.inv_a[:, c].tobytes(), self.inv_I[:, c].tobytes())
+            free = np.flatnonzero(self.inv_I[:, c] > 0)
+            key = (self.mass_a[:, c].tobytes(), self.inv_I[:, c].tobytes())
             if key not in seen:
-                A = self._operator(c)
-                if A.shape[0]:
-                    seen[key] = ("lu", spla.splu(A))
-                else:
-                    seen[key] = ("diag", np.zeros(0))
+                Nf = self.N[:, free]
+                K = (sp.diags(1.0 / self.inv_I[free, c])
+                     + Nf.T @ sp.diags(self.mass_a[:, c]) @ Nf).tocsc()
+                seen[key] = (free, spla.splu(K) if len(free) else None)
             solvers.append(seen[key])
         return solvers
 
@@ -103,16 +105,13 @@ class VelocityTie:
         Returns views of internal buffers (valid until the next call).
         """
         g = self.residual(v_a, v_I)
-        for c, (kind, op) in enumerate(self._solvers):
-            r = self._rows[c]
-            if kind == "diag":
-                self._lam[:, c] = 0.0
-            elif len(r) == self.n_tied:
-                self._lam[:, c] = op.solve(g[:, c])
-            else:
-                self._lam[:, c] = 0.0
-                self._lam[r, c] = op.solve(g[r, c])
-        np.multiply(self._lam, self.inv_a, out=self.dv_a)
-        np.negative(self.dv_a, out=self.dv_a)
-        np.multiply(self.NT @ self._lam, self.inv_I, out=self.dv_I)
+        self._p[:] = self.NT @ (self.mass_a * g)
+        self.dv_I[:] = 0.0
+        for c, (free, lu) in enumerate(self._solvers):
+            if lu is not None:
+                self.dv_I[free, c] = lu.solve(self._p[free, c])
+        self.dv_a[:] = self.N @ self.dv_I
+        self.dv_a -= g
+        if self._held is not None:
+            self.dv_a[self._held] = 0.0        # a held component is not corrected
         return self.dv_a, self.dv_I

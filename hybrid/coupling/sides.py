@@ -5,34 +5,37 @@ over a fixed overlap subset (the tied automata; the nodes of their host cells).
 
 The automata's step is compiled with kick and drift fused, so ``kick`` advances one whole
 step and the correction moves the corrected automata by dt·Δv as well
-(``System.correct_half_step_velocities``): the same state as correcting before the drift.
+(``System.correct_half_step_velocities``, through ``mca.participant.SubsetParticipant``):
+the same state as correcting before the drift.
 
 Energies are reported at the level t_n of the last completed step's start, as the
-continuum solver does: the automata's elastic energy is evaluated before the kick (only on
-steps where a sample was requested, ``request_energies``), their translational kinetic
-energy afterwards from the mean of the two half-step velocities, ties included
-(``System.get_step_start_velocities``).
+continuum solver does, on steps where a sample was requested (``request_energies``): the
+elastic energy at x_n and the kinetic energy in the form leapfrog conserves exactly for a
+linear system, ½ v_{n−½}·M v_{n+½} (likewise for spins), on both sides. The plain form
+½ M |v_n|² with v_n the mean of the half steps fluctuates by O((ω Δt)²) of the energy in
+the fastest modes (measured up to 0.9 % on the test block, whose impulse excites modes
+near the mesh cut-off); the product form is the quantity whose sum over both sides the
+coupled scheme conserves (to round-off for the linear 1-D prototype).
 """
 from __future__ import annotations
 
 import numpy as np
 
 from mca.errors import InputError
+from mca.participant import SubsetParticipant
 
 
-class DiscreteSide:
-    """Automata participant. ``tied``: (n_t,) automaton indices tied to the continuum."""
+class DiscreteSide(SubsetParticipant):
+    """Automata participant (``mca.participant.SubsetParticipant`` over the tied automata)
+    whose energies are sampled at t_n in the product form (module docstring)."""
 
     def __init__(self, system, tied):
-        self.system = system
-        self.tied = np.ascontiguousarray(tied, dtype=np.int64)
-        self._all = np.arange(system.n, dtype=np.int64)
-        self._v_all = np.zeros((system.n, 3))
+        super().__init__(system, tied)
+        self.tied = self.indices
         self._want_energy = False
         self._pre = None          # energies at x_n of the sampled step (before its kick)
-
-    def stable_dt(self) -> float:
-        return self.system.stable_dt()
+        self._v_prev = np.zeros((system.n, 3))   # v^{n−1/2}, ω^{n−1/2} of the sampled step
+        self._w_prev = np.zeros((system.n, 3))
 
     def request_energies(self) -> None:
         """Sample the energies at the level of the next step's start."""
@@ -40,53 +43,36 @@ class DiscreteSide:
 
     def kick(self, dt: float) -> None:
         s = self.system
-        if s._dt is None or s.dt != dt:
-            s.set_dt(dt)
         if self._want_energy:
             self._pre = s.energies()
+            self._v_prev[:] = s.half_step_velocities
+            self._w_prev[:] = s.angular_velocities
             self._want_energy = False
         else:
             self._pre = None
-        s.advance(1)
-
-    def overlap_velocity(self, out: np.ndarray) -> np.ndarray:
-        return self.system.get_half_step_velocities(self.tied, out)
-
-    def correct_overlap_velocity(self, dv: np.ndarray) -> None:
-        self.system.correct_half_step_velocities(self.tied, dv)
-
-    def drift(self, dt: float) -> None:
-        """Nothing left to do: the compiled step drifted, the correction moved the tied."""
+        super().kick(dt)
 
     def overlap_inverse_mass(self) -> np.ndarray:
-        inv = 1.0 / self.system.mass[self.tied]
-        out = np.repeat(inv[:, None], 3, axis=1)
-        mask = self.system.bc_mask
-        if mask.shape[0] == self.system.n:
-            held = mask[self.tied, :3] != 0
-            if np.any(held.all(axis=1)):
-                raise InputError("coupling: a tied automaton must keep at least one free "
-                                 "velocity component (prescribed in all three)")
-            out[held] = 0.0       # held on both sides: left out of the tie (constraint.py)
-        return out
+        inv = super().overlap_inverse_mass()
+        if np.any(np.all(inv == 0.0, axis=1)):
+            raise InputError("coupling: a tied automaton must keep at least one free velocity "
+                             "component (prescribed in all three)")
+        return inv              # 0 on a prescribed component: left out of the tie
 
     def energies(self) -> dict:
         """Weighted energies (J) at t_n of the last step; needs ``request_energies`` before it."""
         if self._pre is None:
             raise InputError("energies: request_energies() before the step to be sampled")
+        s = self.system
         e = dict(self._pre)
-        v = self.system.get_step_start_velocities(self._all, self._v_all)
-        kin_t = 0.5 * float(np.sum(self.system.mass[:, None] * v * v))
-        e["kinetic"] += kin_t - e["kinetic_translational"]
-        e["kinetic_translational"] = kin_t
+        e["kinetic_translational"] = 0.5 * float(np.sum(s.mass[:, None] * self._v_prev
+                                                        * s.half_step_velocities))
+        if e["kinetic_rotational"]:
+            e["kinetic_rotational"] = 0.5 * float(np.sum(s.inertia[:, None] * self._w_prev
+                                                         * s.angular_velocities))
+        e["kinetic"] = e["kinetic_translational"] + e["kinetic_rotational"]
         e["total"] = e["kinetic"] + e["elastic"]
         return e
-
-    def checkpoint(self):
-        return self.system.checkpoint()
-
-    def restore(self, state) -> None:
-        self.system.restore(state)
 
 
 class ContinuumSide:
@@ -121,13 +107,21 @@ class ContinuumSide:
         return self.solver.get_inverse_masses(self.nodes, out)
 
     def energies(self) -> dict:
-        """Weighted kinetic + stored elastic energy (J) at t_n of the last step.
+        """Weighted kinetic (product form, see the module) + stored elastic energy (J) at
+        t_n of the last step; ``kinetic_mean_velocity`` is the solver's own kinetic energy.
 
         The ties' corrections are booked by the solver as external work; the coupled
         balance needs the plain sum, so ``total`` leaves them out.
         """
-        e = self.solver.energies()
-        return dict(e, total=e["kinetic"] + e["stored_elastic"])
+        f = self.solver
+        e = f.energies()
+        state = f.state()
+        owned = 3 * f.n_owned_nodes
+        kin = 0.5 * float(np.sum((f.m * state["v_old"] * state["v"])[:owned]))
+        if f.comm.size > 1:
+            kin = f.comm.allreduce(kin)
+        return dict(e, kinetic_mean_velocity=e["kinetic"], kinetic=kin,
+                    total=kin + e["stored_elastic"])
 
     def checkpoint(self):
         return self.solver.state()
