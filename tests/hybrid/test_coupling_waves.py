@@ -100,7 +100,7 @@ def test_window_energies_match_the_models_own_energies():
 
 def test_p_packet_of_10h_passes_from_the_automata_into_the_continuum():
     r = waves.wave_transmission("p", "mca-to-fem", "10h", **SMALL)
-    # measured R 1.24e-3, T 0.9986, rest 2.0e-4 (the lattice's long-wave P speed is 5.4 %
+    # measured R 1.26e-3, T 0.9985, rest 2.0e-4 (the lattice's long-wave P speed is 5.4 %
     # below c_P: an impedance step alone reflects 7.6e-4)
     assert r["reflected_energy_fraction"] < 0.004
     assert r["transmitted_energy_fraction"] > 0.995
@@ -114,7 +114,7 @@ def test_p_packet_of_10h_passes_from_the_continuum_into_the_automata():
     window at 10 h): the hybrid's figure must not exceed the mesh's own."""
     r = waves.wave_transmission("p", "fem-to-mca", "10h", **SMALL)
     ref = waves.wave_transmission("p", "fem-to-mca", "10h", model="fem", **SMALL)
-    # measured: hybrid R 8.2e-3, T 0.9911, rest 6.8e-4; reference R 9.8e-3
+    # measured: hybrid R 8.0e-3, T 0.9913, rest 6.8e-4; reference R 9.8e-3
     assert r["reflected_energy_fraction"] < 0.01
     assert r["reflected_energy_fraction"] < ref["reflected_energy_fraction"] + 1e-3
     assert r["transmitted_energy_fraction"] > 0.985
@@ -124,7 +124,8 @@ def test_p_packet_of_10h_passes_from_the_continuum_into_the_automata():
 def test_p_packet_of_4d_passes_with_overlap_elements_of_half_an_automaton():
     """λ = 4 d with h = d/2 in the overlap and beyond (λ = 8 h): the issue's < 5 %."""
     r = waves.wave_transmission("p", "mca-to-fem", "4d", h_overlap=0.5e-3, **SMALL)
-    # measured R 1.74e-2, T 0.9753 (0.478 of it taken by the absorbing far end), rest 7.3e-3
+    # measured R 2.04e-2, T 0.9725, rest 7.1e-3 (1.74e-2 / 0.9753 / 7.3e-3 with the previous
+    # automata stable step: the figure moves with dt)
     assert r["reflected_energy_fraction"] < 0.03
     assert r["transmitted_energy_fraction"] > 0.96
     assert abs(r["absorbed_energy_fraction"]) < 0.015
@@ -134,11 +135,12 @@ def test_p_packet_of_4d_passes_with_overlap_elements_of_half_an_automaton():
 def test_p_packet_of_4d_reflects_more_than_the_issue_allows():
     """λ = 4 d = 4 h: the issue wants < 5 % reflected; a 3-D irregular P1 mesh of h = d
     does not carry 4 h (the all-continuum reference on the same mesh keeps 89 % of such a
-    packet in its source window), and the overlap sends 8 % back. Pins the figure the
+    packet in its source window), and the overlap sends 8-10 % back (with dt). Pins the figure the
     closing note quotes: short waves need finer overlap elements (the test above) or
     damping."""
     r = waves.wave_transmission("p", "mca-to-fem", "4d", **SMALL)
-    # measured R 0.083, T 0.823 (0.071 of it taken by the absorbing far end), rest 0.094
+    # measured R 0.099, T 0.808 (0.075 of it taken by the absorbing far end), rest 0.093
+    # (0.083 / 0.823 / 0.094 with the previous automata stable step)
     assert 0.07 < r["reflected_energy_fraction"] < 0.14
     assert r["transmitted_energy_fraction"] > 0.7
 
@@ -167,6 +169,6 @@ def test_driven_and_preset_p_packets_agree():
     and the driven x-min row (nominal λ: the continuum's at the drive frequency, 9 % longer
     than the lattice's) give the same small reflection at 10 h."""
     driven = waves.wave_transmission("p", "mca-to-fem", "10h", source="driven", **SMALL)
-    # measured R 1.25e-3 (preset 1.24e-3), T 0.9982
+    # measured R 1.0e-3 (preset 1.26e-3), T 0.9984
     assert driven["reflected_energy_fraction"] < 0.003
     assert driven["transmitted_energy_fraction"] > 0.997
