@@ -10,11 +10,12 @@ def register(sub) -> None:
     from hybrid.lab import TESTS
     p = sub.add_parser("lab", help="virtual material lab: measure effective moduli of an MCA packing",
                        description=__doc__)
-    p.add_argument("test", choices=TESTS + ("impact", "sliding", "patch"),
+    p.add_argument("test", choices=TESTS + ("impact", "sliding", "patch", "wave-transmission"),
                    help="loading case, or impact: two blocks colliding head-on at --speed, or "
                         "sliding: a block sliding steadily over a flat body at --friction, or "
                         "patch: the overlap coupling's patch test (a hybrid block under uniform "
-                        "dilation, and at rest)")
+                        "dilation, and at rest), or wave-transmission: a packet crossing the "
+                        "overlap of a hybrid bar")
     p.add_argument("--packing", default="sc", help="sc, fcc or hcp (default sc)")
     p.add_argument("--material", default="K=170.3e9,G=79.37e9,rho=7800",
                    help="K=..,G=..,rho=.. or E=..,nu=..,rho=.. or vp=..,vs=..,rho=.. (SI; default: the seed's steel)")
@@ -37,6 +38,14 @@ def register(sub) -> None:
     p.add_argument("--output", default=None,
                    help="sliding: write the per-step series (t, friction, normal and drive "
                         "force, interface x) to this CSV file (never overwritten)")
+    p.add_argument("--wave", default="p", choices=("p", "s"), help="wave-transmission: P or S")
+    p.add_argument("--direction", default="mca-to-fem", choices=("mca-to-fem", "fem-to-mca"),
+                   help="wave-transmission: where the packet starts")
+    p.add_argument("--wavelength", default="12h",
+                   help="wave-transmission: in metres, or e.g. 12h (overlap element sizes) or "
+                        "6d (automaton sizes)")
+    p.add_argument("--substeps", type=int, default=None,
+                   help="wave-transmission: automata steps per continuum step (only 1)")
     p.add_argument("--steps", type=int, default=None,
                    help="patch: coupled steps after the strain is imposed (default 300)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
@@ -54,6 +63,8 @@ def run(args) -> int:
         args.rotation = "explicit"
     if args.test == "patch":
         return _run_patch(args, material)
+    if args.test == "wave-transmission":
+        return _run_waves(args, material)
     if args.test == "impact":
         if args.speed is None:
             args.speed = 100.0
@@ -100,6 +111,21 @@ def _run_patch(args, material) -> int:
     print(f"  largest force on an automaton at the first step / pair force "
           f"{r['max_spurious_force']:.3g}; largest speed / (c eps) {r['max_speed_over_c_eps']:.3g}")
     print(f"  at rest: largest speed after {r['steps']} steps {r['at_rest_max_speed']:.3g} m/s")
+    return 0
+
+
+def _run_waves(args, material) -> int:
+    from hybrid.coupling.waves import run_cli
+    args.material_obj = material
+    r = run_cli(args)
+    if args.json:
+        print(json.dumps(r))
+        return 0
+    print(f"lab wave-transmission: {r['wave']} wave {r['direction']}, wavelength "
+          f"{r['wavelength_over_element']:.1f} h = {r['wavelength_over_automaton']:.1f} d "
+          f"(h = {r['element_size']:g} m, d = {r['automaton_size']:g} m)")
+    print(f"  reflected {r['reflected_energy_fraction']:.3e}, transmitted "
+          f"{r['transmitted_energy_fraction']:.4f}, absorbed {r['absorbed_energy_fraction']:.3e}")
     return 0
 
 

@@ -545,6 +545,8 @@ def run_cli(args) -> dict:
                                           "overlap_rows", "h_overlap", "h", "rotation",
                                           "record", "model", "source")
             if getattr(args, k, None) is not None}
+    if getattr(args, "material_obj", None) is not None:
+        opts["material"] = args.material_obj
     return wave_transmission(args.wave, args.direction, args.wavelength, **opts)
 
 
