@@ -37,7 +37,11 @@ class VelocityTie:
     Args:
         interpolation: (n_a, n_I) sparse P1 interpolation N (rows: automata, columns:
             overlap nodes); each row's weights sum to 1.
-        inv_mass_a: (n_a, 3) inverse weighted automaton masses (1/kg), > 0.
+        inv_mass_a: (n_a, 3) inverse weighted automaton masses (1/kg), > 0, or 0 on a
+            prescribed component: that row is left out of the component's tie (held on both
+            sides; the continuum near it must be held by its own conditions, e.g. rollers on
+            a bar's lateral face, where a tie would carry the lattice's free-surface force
+            of that row into the continuum's interior nodes).
         inv_mass_I: (n_I, 3) inverse weighted nodal masses (1/kg), >= 0 (0 = prescribed).
     """
 
@@ -50,13 +54,17 @@ class VelocityTie:
         if self.inv_a.shape != (n_a, 3) or self.inv_I.shape != (n_I, 3):
             raise InputError(f"coupling: inverse masses of shape {self.inv_a.shape}, "
                              f"{self.inv_I.shape} do not match N {self.N.shape}")
-        if not np.all(self.inv_a > 0):
-            raise InputError("coupling: every tied automaton needs a positive weighted mass")
+        if not np.all(self.inv_a >= 0) or np.any(np.all(self.inv_a == 0, axis=1)):
+            raise InputError("coupling: every tied automaton needs a positive weighted mass "
+                             "(0 only on prescribed components)")
+        held = self.inv_a == 0
+        self._held = held if held.any() else None
         rows = np.asarray(self.N.sum(axis=1)).ravel()
         if n_a and np.max(np.abs(rows - 1.0)) > 1e-9:
             raise InputError(f"coupling: interpolation rows must sum to 1 (worst "
                              f"{rows[np.argmax(np.abs(rows - 1))]:.6g})")
-        self.mass_a = 1.0 / self.inv_a
+        self.mass_a = np.divide(1.0, self.inv_a, out=np.zeros_like(self.inv_a),
+                                where=self.inv_a > 0)      # a held row drops out: mass 0
         self._solvers = self._factorise()
         self._g = np.zeros((n_a, 3))
         self._p = np.zeros((n_I, 3))
@@ -87,6 +95,8 @@ class VelocityTie:
         out = self._g if out is None else out
         out[:] = v_a
         out -= self.N @ v_I
+        if self._held is not None:
+            out[self._held] = 0.0              # held components are not tied
         return out
 
     def solve(self, v_a: np.ndarray, v_I: np.ndarray):
@@ -102,4 +112,6 @@ class VelocityTie:
                 self.dv_I[free, c] = lu.solve(self._p[free, c])
         self.dv_a[:] = self.N @ self.dv_I
         self.dv_a -= g
+        if self._held is not None:
+            self.dv_a[self._held] = 0.0        # a held component is not corrected
         return self.dv_a, self.dv_I

@@ -54,9 +54,10 @@ class DiscreteSide(SubsetParticipant):
 
     def overlap_inverse_mass(self) -> np.ndarray:
         inv = super().overlap_inverse_mass()
-        if np.any(inv == 0.0):
-            raise InputError("coupling: tied automata must not have prescribed velocities")
-        return inv
+        if np.any(np.all(inv == 0.0, axis=1)):
+            raise InputError("coupling: a tied automaton must keep at least one free velocity "
+                             "component (prescribed in all three)")
+        return inv              # 0 on a prescribed component: left out of the tie
 
     def energies(self) -> dict:
         """Weighted energies (J) at t_n of the last step; needs ``request_energies`` before it."""
