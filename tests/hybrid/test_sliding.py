@@ -60,8 +60,10 @@ def test_frictionless_tangential_force_is_zero_mean_roughness_hcp():
     assert abs(r.drive_ratio) <= 0.02
     # the roughness signal is there (the lattices do interact) but averages out
     assert r.fluctuation > 1e-3
-    # no friction dissipation at μ = 0 (round-off of the contact law only)
-    assert r.dissipated == pytest.approx(0.0, abs=1e-9 * r.normal_force * 1e-9)
+    # no friction dissipation at μ = 0 (round-off of the contact law only), against the work
+    # a friction of μ = 1 would do over the window, F_N · distance (J)
+    # (measured exactly 0.0; the old bound compared these joules with 1e-18 × newtons)
+    assert abs(r.dissipated) <= 1e-12 * r.normal_force * r.sliding_distance
     assert abs(r.normal_force / r.normal_force_applied - 1) < 0.01
 
 
