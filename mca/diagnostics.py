@@ -151,9 +151,10 @@ def energies(system, snap: Snapshot) -> dict:
 
     Elastic central energy of automaton i (the potential the central law derives from,
     see kernels/step.py): U_i = Ω0 D [G Var_i(ξ) + K D ξ̄_i²/2], Var over the N bond
-    directions with the zero-traction strain in the empty ones. Tangential: per pair
+    directions with the zero-traction strain in the empty ones (an interface bond of a
+    group counts as m = S_p/S_i directions, System.pair_area_weights). Tangential: per pair
     |τ|² S r / (2 (G_a + G_b)) (spring k_t = (G_a+G_b) S / r on the slip). Bending:
-    |M|²/(2 k_r) with k_r = (G_a+G_b) S²/(12 (a_a + a_b)).
+    |M|²/(2 k_r) with k_r = (G_a+G_b) S²/(12 (a_a + a_b)); S the pair's contact area.
 
     With overlap weights (System.set_weights) every term is the weighted one: kinetic with
     m̃ = w m, J̃ = w J; the central energy split as U_i = Σ_j P_ij + Φ_i with the bond part
@@ -177,21 +178,22 @@ def _energies(system, snap: Snapshot) -> dict:
     xb = (r_s - q0 - a_b) / a_b
     n = system.n
     w_aut, w_pair = system.weight_arrays() if system.weighted else (None, 1.0)
-    sumsq = np.bincount(system.pair_i, xa * xa, n) + np.bincount(system.pair_j, xb * xb, n)
+    # each bond counts as m of its ends' bond directions (1 except at a group's interfaces)
+    S, m_a, m_b = system.pair_area_weights()
+    sumsq = np.bincount(system.pair_i, m_a * xa * xa, n) + np.bincount(system.pair_j, m_b * xb * xb, n)
     ki = system.kind
     N = kt[ki, KC.NDIR]
     xi = snap.xi_bar
     xi_free = xi * kt[ki, KC.B] / kt[ki, KC.TWO_G]
-    n_free = N - system.n_nbr
+    n_free = N - system.linked_weight()
     mean_sq = (sumsq + n_free * xi_free**2) / N
     D = kt[ki, KC.DIM]
     u_central = kt[ki, KC.OMEGA0] * D * (kt[ki, KC.G] * (mean_sq - xi**2) + 0.5 * kt[ki, KC.K] * D * xi**2)
     if w_aut is not None:
         bond = kt[ki, KC.OMEGA0] * D * kt[ki, KC.G] / N     # P_ij = bond ξ_ij²
-        pair_part = bond[system.pair_i] * xa * xa + bond[system.pair_j] * xb * xb
+        pair_part = m_a * bond[system.pair_i] * xa * xa + m_b * bond[system.pair_j] * xb * xb
         mean_part = u_central - bond * sumsq                 # Φ_i
         u_central = np.bincount(system.pair_i, w_pair * pair_part, n) + w_aut[:, 1] * mean_part
-    S = np.minimum(kt[ka, KC.AREA], kt[kb, KC.AREA])
     Gs = kt[ka, KC.G] + kt[kb, KC.G]
     tau2 = (snap.history[:, :3] ** 2).sum(axis=1)
     u_tan = w_pair * tau2 * S * r / (2.0 * Gs)

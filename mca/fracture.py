@@ -16,6 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from mca.errors import InputError
+from mca.kernels import kinds as KC
 from mca.kernels.fracture import find_broken_bonds, pair_tractions
 
 
@@ -53,7 +54,8 @@ class BondBreaking:
         self.total = 0
         self.log: list[tuple[int, float, int, int]] = []
 
-    def check(self, pos, pair_i, pair_j, pair_force, kind, ktab, rows=(), step=0, time=0.0):
+    def check(self, pos, pair_i, pair_j, pair_force, kind, ktab, rows=(), step=0, time=0.0,
+              area=None):
         """Find and remove the bonds that break now.
 
         Args:
@@ -62,6 +64,8 @@ class BondBreaking:
             kind: (n,) int32. ktab: kind table.
             rows: per-pair arrays to compact alongside (histories, (npairs, w)).
             step, time: for the log.
+            area: (npairs,) the pairs' contact areas (m²) when some differ from the kinds'
+                min(S_a, S_b) (interface bonds of a group), else None.
 
         Returns:
             (pair_i, pair_j, rows, broken) with the broken pairs removed (the inputs are
@@ -71,6 +75,10 @@ class BondBreaking:
         sigma_n, tau_abs = np.empty(npairs), np.empty(npairs)
         pair_tractions(pos, pair_i, pair_j, np.ascontiguousarray(pair_force), kind, ktab,
                        sigma_n, tau_abs)
+        if area is not None:            # tractions over the pair's own area
+            scale = np.minimum(ktab[kind[pair_i], KC.AREA], ktab[kind[pair_j], KC.AREA]) / area
+            sigma_n *= scale
+            tau_abs *= scale
         broken = np.zeros(npairs, dtype=np.bool_)
         count = int(find_broken_bonds(sigma_n, tau_abs, pair_i, pair_j, kind, self.strength,
                                       broken))

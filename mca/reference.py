@@ -6,14 +6,16 @@ canonical ordering, the history update and the torques. It is NOT independent of
 kernels' modelling choices where the spec leaves one open; there it copies them, and an
 agreement says nothing about the choice itself:
 
-- mixed pairs: contact area min(S_a, S_b), viscosities averaged, bending stiffness
-  (G_a + G_b) S²/(12 (a_a + a_b));
+- mixed pairs (interface bonds of a group): viscosities averaged, bending stiffness
+  (G_a + G_b) S²/(12 (a_a + a_b)) with the pair's area S;
 - the shear-rate form (G_a + G_b)(ω_ab − (q_a ω_a + q_b ω_b)/r) × n (lever-weighted, equal
   to the spec's −(G_a γ̇_a + G_b γ̇_b) only for equal automata), evaluated on the mid-step
   axis x − dt/2 Δv, and the objective update of τ and M (second-order rotation);
 - free directions counted with the zero-traction strain ξ̄ B/(2G) (§5 at P_ext = 0);
 - averaged rotation as the least-squares spin I_g⁻¹ Σ r × Δv (with a 1e-9 regularisation);
-- interface bonds: the law at r − δ, the gap δ shared in proportion to the sizes.
+- interface bonds: the law at r − δ, the gap δ shared in proportion to the sizes, the
+  contact area S_p of lattice.interface_bonds and each end counting the bond as
+  m = S_p/S_i of its bond directions in ξ̄ (System.pair_area_weights).
 
 Spec-level checks written from the formulas alone (no kernel choice involved) are in
 tests/mca/test_spec_laws.py.
@@ -45,9 +47,10 @@ def mean_strain(system, pos, vel, dt=0.0):
     ai, ci, aj, cj = kt[kind[i], KC.A], kt[kind[i], KC.C], kt[kind[j], KC.A], kt[kind[j], KC.C]
     q0 = (ci * ai + cj * (r - aj)) / (ci + cj)
     n = system.n
-    sum_xi = np.bincount(i, (q0 - ai) / ai, n) + np.bincount(j, (r - q0 - aj) / aj, n)
+    _, mi, mj = system.pair_area_weights()
+    sum_xi = np.bincount(i, mi * (q0 - ai) / ai, n) + np.bincount(j, mj * (r - q0 - aj) / aj, n)
     N = kt[kind, KC.NDIR]
-    nf = N - system.n_nbr
+    nf = N - system.linked_weight()
     xi = sum_xi / (N - nf * kt[kind, KC.B] / kt[kind, KC.TWO_G])
     # averaged rotation: least-squares spin ω_i = I_g⁻¹ Σ_j r_ij × Δv_ij
     dv = vel[j] - vel[i]
@@ -106,7 +109,7 @@ def forces(system, pos, vel, omega, hist, dt, dt_hist=None):
     qa = qa + delta * aa / (aa + ab)
     qb = r - qa
     assert np.allclose(sig, sig_other, rtol=1e-9, atol=1e-12 * (ca * aa).max())  # equal-stress split
-    S = np.minimum(kt[ka, KC.AREA], kt[kb, KC.AREA])
+    S = system.pair_area_weights()[0]
     dv = vel[j] - vel[i]
     if cfg.viscous_normal:
         eta = 0.5 * (kt[ka, KC.ETA_N] + kt[kb, KC.ETA_N])

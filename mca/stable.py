@@ -18,8 +18,10 @@ laws:
 * central many-body law — the force is −∂U/∂x of U = Σ_i U_i,
   U_i = g_i Σ_j e_ij² + C_i s_i², e_ij = β_ij n_ij·(u_j − u_i) (the geometric-split strain,
   β_ij = ∂e/∂r), s_i = Σ_j e_ij, g_i = Ω0 D G/N, C_i = g_i b_i/N'_i with b = −B/(2G),
-  N' = N + n_free b (the free directions' zero-traction strains eliminated, §5). Its
-  Hessian couples the neighbours of i among themselves (two hops);
+  N' = N + n_free b (the free directions' zero-traction strains eliminated, §5); an
+  interface bond of a group enters with its weight m at each end (g_i m e², s_i = Σ m e,
+  n_free = N − Σ m; System._bonds) and its own area and rest offset. Its Hessian couples the
+  neighbours of i among themselves (two hops);
 * shear of linked pairs — k_t = (G_a + G_b) S/r on the slip of the contact points
   s = P_t(u_b − u_a) + n × (q_a θ_a + q_b θ_b) (θ the rotation increment; with rotation
   'none' θ = 0, with 'averaged' θ_a is the least-squares spin of a's neighbourhood, a linear
@@ -78,14 +80,16 @@ class StableBound:
 
 # --------------------------------------------------------------------------- pass A
 @numba.njit(**_PAR)
-def _star_pass(pos, nbr, nbr_pair, n_nbr, kind, ktab, shift, periodic, averaged,
+def _star_pass(pos, nbr, nbr_pair, n_nbr, kind, ktab, shift, periodic, iface, averaged,
                xi_bar, coef_c, w_sum, ginv, far_sum):
     """Per automaton i: mean strain ξ̄_i (−), the many-body coefficient 2C_i (J), the
-    vector Σ_j β_ij n_ij (1/m) and, for averaged rotation, I_g⁻¹ (packed xx yy zz xy xz yz,
-    1/m²)."""
+    vector Σ_j m_ij β_ij n_ij (1/m) and, for averaged rotation, I_g⁻¹ (packed xx yy zz xy xz
+    yz, 1/m²). ``iface``: interface bonds present (rest offsets, weights m of the per-pair
+    table, System._bonds); else every m is 1."""
     for i in prange(pos.shape[0]):
         ki = kind[i]
         m = n_nbr[i]
+        linked = 0.0
         s = 0.0
         fs = 0.0
         wx = 0.0
@@ -101,10 +105,17 @@ def _star_pass(pos, nbr, nbr_pair, n_nbr, kind, ktab, shift, periodic, averaged,
         for k in range(m):
             j = nbr[i, k]
             col = KC.PAIR_BASE + kind[j] * KC.NP
-            dx, dy, dz = bond_vector(pos, i, j, nbr_pair[i, k], shift, periodic)
+            p = nbr_pair[i, k]
+            dx, dy, dz = bond_vector(pos, i, j, p, shift, periodic)
             r = sqrt(dx * dx + dy * dy + dz * dz)
-            s += ktab[ki, col + KC.P_XI_ALPHA] + ktab[ki, col + KC.P_XI_BETA] * r
-            beta = ktab[ki, col + KC.P_XI_BETA] / r
+            w = 1.0
+            r_s = r
+            if iface:
+                w = shift[p, 5] if i < j else shift[p, 6]
+                r_s = r - shift[p, 3]
+            linked += w
+            s += w * (ktab[ki, col + KC.P_XI_ALPHA] + ktab[ki, col + KC.P_XI_BETA] * r_s)
+            beta = w * ktab[ki, col + KC.P_XI_BETA] / r
             fs += beta * (abs(dx) + abs(dy) + abs(dz)) * sqrt(ktab[kind[j], KC.INV_MASS])
             wx += beta * dx
             wy += beta * dy
@@ -118,7 +129,7 @@ def _star_pass(pos, nbr, nbr_pair, n_nbr, kind, ktab, shift, periodic, averaged,
             tyz += dy * dz
         N = ktab[ki, KC.NDIR]
         b = -ktab[ki, KC.B] / ktab[ki, KC.TWO_G]
-        n_prime = N + (N - m) * b
+        n_prime = N + (N - linked) * b
         xi_bar[i] = s / n_prime
         g = ktab[ki, KC.OMEGA0] * ktab[ki, KC.DIM] * ktab[ki, KC.G] / N
         coef_c[i] = 2.0 * g * b / n_prime
@@ -281,7 +292,7 @@ def _build_rows(SHEAR, EXPLICIT, AVERAGED, BENDING, CONTACT):
     ROT = EXPLICIT
 
     @numba.njit(**_PAR)
-    def rows_pass(pos, nbr, nbr_pair, n_nbr, kind, ktab, shift, periodic, hist, pair_i,
+    def rows_pass(pos, nbr, nbr_pair, n_nbr, kind, ktab, shift, periodic, iface, hist, pair_i,
                   xi_bar, coef_c, w_sum, ginv, far_sum, kappa, c_ptr, c_idx, c_pair, c_hist, mu,
                   marker, ids, blk, Lw, Tw, lo, eps, out):
         """Rows of the mass-scaled stiffness, per thread chunk [lo[t], lo[t+1]).
@@ -328,21 +339,26 @@ def _build_rows(SHEAR, EXPLICIT, AVERAGED, BENDING, CONTACT):
                     cj = KC.PAIR_BASE + ki * KC.NP
                     b_ij = ktab[ki, ci + KC.P_XI_BETA]
                     b_ji = ktab[kj, cj + KC.P_XI_BETA]
+                    m_ij = 1.0          # the bond's weight at i and at j (interface bonds)
+                    m_ji = 1.0
+                    if iface:
+                        m_ij = shift[p, 5] if i < j else shift[p, 6]
+                        m_ji = shift[p, 6] if i < j else shift[p, 5]
                     g_i = ktab[ki, KC.OMEGA0] * ktab[ki, KC.DIM] * ktab[ki, KC.G] / ktab[ki, KC.NDIR]
                     g_j = ktab[kj, KC.OMEGA0] * ktab[kj, KC.DIM] * ktab[kj, KC.G] / ktab[kj, KC.NDIR]
                     sj = _slot(j, mk, idt, bl, cnt)
                     # central pair pieces of U_i and U_j: k_p n nᵀ on u_j − u_i
-                    kp = 2.0 * (g_i * b_ij * b_ij + g_j * b_ji * b_ji)
+                    kp = 2.0 * (m_ij * g_i * b_ij * b_ij + m_ji * g_j * b_ji * b_ji)
                     _add_outer(bl, si, 0, 0, kp, nx, ny, nz, nx, ny, nz)
                     _add_outer(bl, sj, 0, 0, -kp, nx, ny, nz, nx, ny, nz)
                     # many-body piece of U_i, row i: 2C_i w_i ⊗ (β_ij n_ij on u_j)
                     wi0 = -w_sum[i, 0]
                     wi1 = -w_sum[i, 1]
                     wi2 = -w_sum[i, 2]
-                    _add_outer(bl, sj, 0, 0, coef_c[i] * b_ij, wi0, wi1, wi2, nx, ny, nz)
+                    _add_outer(bl, sj, 0, 0, coef_c[i] * m_ij * b_ij, wi0, wi1, wi2, nx, ny, nz)
                     # many-body piece of U_j, row i (block −β_ji n_ij on u_i): couples to
                     # u_j (−Σβn of j) and to every neighbour l of j (β_jl n_jl)
-                    cc = coef_c[j] * b_ji
+                    cc = coef_c[j] * m_ji * b_ji
                     _add_outer(bl, sj, 0, 0, cc, nx, ny, nz, w_sum[j, 0], w_sum[j, 1],
                                w_sum[j, 2])
                     if AVERAGED:
@@ -352,14 +368,17 @@ def _build_rows(SHEAR, EXPLICIT, AVERAGED, BENDING, CONTACT):
                             ex, ey, ez = bond_vector(pos, j, l, nbr_pair[j, k2], shift, periodic)
                             rl = sqrt(ex * ex + ey * ey + ez * ez)
                             bl_ = ktab[kj, KC.PAIR_BASE + kind[l] * KC.NP + KC.P_XI_BETA] / rl
+                            if iface:
+                                p2 = nbr_pair[j, k2]
+                                bl_ *= shift[p2, 5] if j < l else shift[p2, 6]
                             _add_outer(bl, mk[l], 0, 0, -cc * bl_, nx, ny, nz, ex, ey, ez)
                     else:
                         # its block on u_i itself (l = i) exactly; on j's other neighbours by
                         # the triangle inequality from j's precomputed Σ_l β_jl |n_jl|₁ /√m_l
                         # (3x cheaper than exact blocks; measured 1-10 % looser bound)
-                        _add_outer(bl, si, 0, 0, cc * b_ji, nx, ny, nz, nx, ny, nz)
+                        _add_outer(bl, si, 0, 0, cc * m_ji * b_ji, nx, ny, nz, nx, ny, nz)
                         f = abs(cc) * sqrt(ktab[ki, KC.INV_MASS]) * (
-                            far_sum[j] - b_ji * (abs(nx) + abs(ny) + abs(nz))
+                            far_sum[j] - m_ji * b_ji * (abs(nx) + abs(ny) + abs(nz))
                             * sqrt(ktab[ki, KC.INV_MASS]))
                         far0 += f * abs(nx)
                         far1 += f * abs(ny)
@@ -376,7 +395,12 @@ def _build_rows(SHEAR, EXPLICIT, AVERAGED, BENDING, CONTACT):
                     pc = KC.PAIR_BASE + kb * KC.NP
                     q_a = (ktab[ka, pc + KC.P_Q_ALPHA] + ktab[ka, pc + KC.P_Q_BETA] * r
                            + (ktab[ka, KC.B] * xa - ktab[kb, KC.B] * xb) * ktab[ka, pc + KC.P_INV_CSUM])
-                    sig = -ca * (q_a - ktab[ka, KC.A]) + ktab[ka, KC.B] * xa
+                    if iface:
+                        sig = -ca * (q_a - ktab[ka, pc + KC.P_Q_BETA] * shift[p, 3]
+                                     - ktab[ka, KC.A]) + ktab[ka, KC.B] * xa
+                        S, q_a = _interface_pair(shift, p, ktab, ka, kb, pc, r, q_a)
+                    else:
+                        sig = -ca * (q_a - ktab[ka, KC.A]) + ktab[ka, KC.B] * xa
                     tau = sqrt(hist[p, 0] ** 2 + hist[p, 1] ** 2 + hist[p, 2] ** 2)
                     kg = (abs(sig) + tau) * S / r
                     for a in range(3):
@@ -393,6 +417,8 @@ def _build_rows(SHEAR, EXPLICIT, AVERAGED, BENDING, CONTACT):
                         _add_slip(bl, si, sj, kt, nx, ny, nz, q_i, q_j, ROT)
                         if BENDING:
                             kr = ktab[ka, pc + KC.P_KR]
+                            if iface:
+                                kr = ktab[ka, pc + KC.P_GSUM] * S * S / (12.0 * (ktab[ka, KC.A] + ktab[kb, KC.A]))
                             for a in range(3):
                                 bl[si, 3 + a, 3 + a] += kr
                                 bl[sj, 3 + a, 3 + a] -= kr
@@ -530,7 +556,18 @@ def _rows_kernel(shear, explicit, averaged, bending, contact):
 
 
 @numba.njit(**JIT_FLAGS)
-def _kappa(n, pair_i, pair_j, pos, shift, periodic, kind, ktab, kappa):
+def _interface_pair(shift, p, ktab, ka, kb, col, r, q_a):
+    """(S_p, q_a) of pair p (owner a of kind ka) with its own area and rest offset δ: the
+    law at r − δ, the gap shared in proportion to the sizes (kernels/sweep.py); ``q_a`` the
+    lever at the rest offset 0."""
+    delta = shift[p, 3]
+    a_a = ktab[ka, KC.A]
+    q = q_a - ktab[ka, col + KC.P_Q_BETA] * delta + delta * a_a / (a_a + ktab[kb, KC.A])
+    return shift[p, 4], q
+
+
+@numba.njit(**JIT_FLAGS)
+def _kappa(n, pair_i, pair_j, pos, shift, periodic, iface, kind, ktab, kappa):
     """Averaged rotation: κ_a = Σ_pairs 2 k_t q_a² (the spin part y = n × (q_a θ_a + q_b θ_b)
     of the slip: |y|² ≤ 2 q_a² |θ_a|² + 2 q_b² |θ_b|²; times (1 + 1/ε) in the row pass)."""
     for a in range(n):
@@ -542,9 +579,12 @@ def _kappa(n, pair_i, pair_j, pos, shift, periodic, kind, ktab, kappa):
         r = sqrt(dx * dx + dy * dy + dz * dz)
         ka = kind[a]
         col = KC.PAIR_BASE + kind[b] * KC.NP
+        S = ktab[ka, col + KC.P_AREA]
         q_a = ktab[ka, col + KC.P_Q_ALPHA] + ktab[ka, col + KC.P_Q_BETA] * r
+        if iface:
+            S, q_a = _interface_pair(shift, p, ktab, ka, kind[b], col, r, q_a)
         q_b = r - q_a
-        kt = ktab[ka, col + KC.P_GSUM] * ktab[ka, col + KC.P_AREA] / r
+        kt = ktab[ka, col + KC.P_GSUM] * S / r
         kappa[a] += 2.0 * kt * q_a * q_a
         kappa[b] += 2.0 * kt * q_b * q_b
 
@@ -657,13 +697,14 @@ def stiffness_bound(system, ws: Workspace | None = None, eps: float = 1.0) -> tu
     ws.resize(width)
     periodic = system.periodic is not None
     pos = system.positions
+    iface = system.n_interface_bonds > 0
     _star_pass(pos, system.nbr, system.nbr_pair, system.n_nbr, system.kind, system.ktab,
-               system.shift, periodic, averaged, ws.xi_bar, ws.coef_c, ws.w_sum, ws.ginv,
+               system.shift, periodic, iface, averaged, ws.xi_bar, ws.coef_c, ws.w_sum, ws.ginv,
                ws.far_sum)
     if averaged:      # without shear the linked pairs have no slip spring (only contacts)
         none = np.zeros(0, np.int32)
         _kappa(n, system.pair_i if shear else none, system.pair_j if shear else none, pos,
-               system.shift, periodic, system.kind, system.ktab, ws.kappa)
+               system.shift, periodic, iface, system.kind, system.ktab, ws.kappa)
     if cl is not None and cl.count:
         c_ptr, c_idx, c_pair, c_hist = cl.ptr, cl.idx, cl.pair, cl.history_all
         if averaged:
@@ -675,7 +716,7 @@ def stiffness_bound(system, ws: Workspace | None = None, eps: float = 1.0) -> tu
     rows_pass = _rows_kernel(shear, explicit, averaged, bending, cl is not None)
     hist = system.history if system.n_pairs else np.zeros((1, 6))
     rows_pass(pos, system.nbr, system.nbr_pair, system.n_nbr, system.kind, system.ktab,
-              system.shift, periodic, hist, system.pair_i, ws.xi_bar, ws.coef_c, ws.w_sum,
+              system.shift, periodic, iface, hist, system.pair_i, ws.xi_bar, ws.coef_c, ws.w_sum,
               ws.ginv, ws.far_sum, ws.kappa, c_ptr, c_idx, c_pair, c_hist, system.mu_table, ws.marker,
               ws.ids, ws.blk, ws.L, ws.T, ws.lo, eps, ws.rows)
     lam, w = best_weight(ws.rows, explicit)

@@ -30,8 +30,8 @@ from .kernels import subset
 from .kernels.step import NO_WEIGHTS, make_kernels
 from .contacts import ContactList
 from .fracture import BondBreaking, strength_table
-from .lattice import (INTERFACE_TOLERANCE, fill, find_bonds, group_connectivity, interface_bonds,
-                      neighbour_table)
+from .lattice import (INTERFACE_TOLERANCE, empty_directions, fill, find_bonds, group_connectivity,
+                      interface_bonds, neighbour_table)
 from .materials import Material
 from .packings import get_packing
 from .physics import derive_physics
@@ -142,8 +142,11 @@ class System:
         pi, pj, shift = self._bonds(x, half, link_id, interface_tolerance)
         self.pair_i, self.pair_j = pi, pj
         self.shift = shift
-        width = max(pk.coordination for pk in packings)
-        self.nbr, self.nbr_pair, self.n_nbr = neighbour_table(n, pi, pj, width)
+        # an interface automaton may have more partners than its packing's N (small automata
+        # sharing a large face): the table is as wide as the most linked automaton
+        counts = np.bincount(np.concatenate([pi, pj]), minlength=n)
+        self._width = max(self._width, int(counts.max()) if len(counts) else 0)
+        self.nbr, self.nbr_pair, self.n_nbr = neighbour_table(n, pi, pj, self._width)
         npairs = len(pi)
         self._x = [x, np.empty_like(x)]
         v0 = np.array([b.velocity for b in self.bodies], float)[self.kind]
@@ -186,16 +189,37 @@ class System:
                      "contact_detection": 0.0}
 
     # ------------------------------------------------------------------ construction
+    SHIFT_COLUMNS = 7   # per-pair table: periodic image (3), rest offset δ, area S_p, m_i, m_j
+
     def _bonds(self, x, half, link_id, tol):
         """Linked pairs: the packing's bonds inside each body plus the interface bonds
-        between bodies of one group (rest length = initial distance). Returns pair_i, pair_j
-        (sorted by i) and the (npairs, 4) shift table [periodic image (3), rest offset
-        δ = r0 − (a_i + a_j)] — (1, 4) zeros when neither is needed. Refuses a group whose
-        bodies share no bond."""
+        between bodies of one group (rest length = initial distance, contact area from the
+        faces they join, lattice.interface_bonds). Returns pair_i, pair_j (sorted by i) and
+        the per-pair table ``shift`` — (1, 7) zeros when not needed, else (npairs, 7):
+        periodic image (3, m), rest offset δ = r0 − (a_i + a_j) (m), contact area S_p (m²)
+        and the bond's weight at each end m_i = S_p/S_i, m_j = S_p/S_j (the number of that
+        automaton's bond directions it stands for; 1 for a bond inside a body). Refuses an
+        automaton with more bonds inside its body than its packing's N (overlapping
+        automata) and a group whose bodies share no bond."""
         pi, pj, per_shift = find_bonds(x, self.kind, half, self.periodic)
         coordination = np.array([pk.coordination for pk in self.packings])[self.kind]
         inside = np.bincount(np.concatenate([pi, pj]), minlength=len(x))
-        ii, ij, r0 = interface_bonds(x, self.kind, link_id, half, coordination - inside, tol)
+        over = np.flatnonzero(inside > coordination)
+        if len(over):
+            worst = int(over[0])
+            raise InputError(f"automaton {worst} has {inside[worst]} linked neighbours, more than the "
+                             f"packing's coordination {coordination[worst]}: automata overlap (two bodies "
+                             "filling the same space?)")
+        area = self.ktab[self.kind, KC.AREA]
+        bodies_in = np.bincount(np.unique(np.c_[link_id, self.kind], axis=0)[:, 0])
+        candidates = np.flatnonzero((bodies_in[link_id] > 1) & (inside < coordination))
+        anchors = [np.asarray(b.origin if b.origin is not None else
+                              (b.region.bounds()[0] if hasattr(b.region, "bounds") else b.region[0]), float)
+                   for b in self.bodies]
+        dirs = empty_directions(x, self.kind, anchors, self.packings, [b.d for b in self.bodies],
+                                pi, pj, per_shift, candidates)
+        ii, ij, r0, s_p, i_shift = interface_bonds(x, self.kind, link_id, half, area,
+                                                   (candidates,) + dirs, tol, self.periodic)
         body_group = np.array([link_id[np.flatnonzero(self.kind == b)[0]]
                                for b in range(len(self.bodies))])
         for g, apart in group_connectivity(len(self.bodies), body_group, self.kind[ii], self.kind[ij]):
@@ -207,15 +231,38 @@ class System:
         self.n_interface_bonds = len(ii)
         self._per_pair_shift = self.periodic is not None or len(ii) > 0
         if not self._per_pair_shift:
-            return pi, pj, np.zeros((1, 4))
-        shift = np.zeros((len(pi) + len(ii), 4))
+            return pi, pj, np.zeros((1, self.SHIFT_COLUMNS))
+        shift = np.zeros((len(pi) + len(ii), self.SHIFT_COLUMNS))
         if self.periodic is not None:
             shift[:len(pi), :3] = per_shift
+        shift[:len(pi), 4] = area[pi]                 # one kind: S_i = S_j, weights 1
+        shift[:len(pi), 5:7] = 1.0
+        shift[len(pi):, :3] = i_shift
         shift[len(pi):, 3] = r0 - half[ii] - half[ij]
+        shift[len(pi):, 4] = s_p
+        shift[len(pi):, 5] = s_p / area[ii]
+        shift[len(pi):, 6] = s_p / area[ij]
         pi, pj = np.concatenate([pi, ii]), np.concatenate([pj, ij])
         order = np.argsort(pi, kind="stable")   # by owner; the packing's bonds keep their order
         return (np.ascontiguousarray(pi[order], np.int32), np.ascontiguousarray(pj[order], np.int32),
                 np.ascontiguousarray(shift[order]))
+
+    def pair_area_weights(self) -> tuple:
+        """(S (npairs,) contact area of each linked pair (m²), m_i (npairs,), m_j (npairs,)
+        its weight at pair_i and pair_j: the number of bond directions it stands for). The
+        packing's S and weights 1 except for the interface bonds of a group."""
+        if self._per_pair_shift and self.shift.shape[0] == self.n_pairs:
+            return self.shift[:, 4], self.shift[:, 5], self.shift[:, 6]
+        kt = self.ktab
+        S = np.minimum(kt[self.kind[self.pair_i], KC.AREA], kt[self.kind[self.pair_j], KC.AREA])
+        one = np.ones(self.n_pairs)
+        return S, one, one
+
+    def linked_weight(self) -> np.ndarray:
+        """(n,) Σ of the weights of each automaton's linked pairs: the bond directions its
+        links fill (its neighbour count, except at the interfaces of a group)."""
+        _, m_i, m_j = self.pair_area_weights()
+        return (np.bincount(self.pair_i, m_i, self.n) + np.bincount(self.pair_j, m_j, self.n))
 
     def _check_speeds(self, contact) -> None:
         """Refuse initial closing speeds of bodies that can touch outside the model's range
@@ -669,7 +716,10 @@ class System:
         return float(d_c.sum() if indices is None else d_c[np.asarray(indices, np.int64)].sum())
 
     def _free_surface(self) -> np.ndarray:
-        """Indices of the automata with fewer linked neighbours than their packing's N."""
+        """Indices of the automata whose links fill fewer bond directions than their
+        packing's N (empty directions: free faces)."""
+        if self.n_interface_bonds:
+            return np.flatnonzero(self.linked_weight() < self.ktab[self.kind, KC.NDIR] - 1e-9)
         return np.flatnonzero(self.n_nbr < self.ktab[self.kind, KC.NDIR])
 
     # ------------------------------------------------------------------ fracture
@@ -706,7 +756,8 @@ class System:
             rows.append(self.shift)
         pi, pj, kept, lost = self._fracture.check(self._x[0], self.pair_i, self.pair_j,
                                                    snap.pair_force, self.kind, self.ktab,
-                                                   rows=rows, step=step, time=time_s)
+                                                   rows=rows, step=step, time=time_s,
+                                                   area=self.pair_area_weights()[0])
         if len(lost) == 0:
             return 0
         before = diagnostics.energies(self, snap)["total"]
@@ -1186,7 +1237,7 @@ class System:
         return self.force[np.asarray(indices, np.int64)].sum(axis=0)
 
     # ------------------------------------------------------------------ checkpoint
-    CHECKPOINT_VERSION = 1   # bump when the checkpoint's keys or their meaning change
+    CHECKPOINT_VERSION = 2   # bump when the checkpoint's keys or their meaning change (2: pair table of 7 columns)
 
     def fingerprint(self) -> str:
         """SHA-256 (hex) of the configuration a checkpoint belongs to: the automata as built

@@ -31,7 +31,7 @@ P_XI_BETA = 1    # (1/m)
 P_Q_ALPHA = 2    # q⁰_ab = α_q + β_q r (m)
 P_Q_BETA = 3     # (−)
 P_INV_CSUM = 4   # 1/(c_a + c_b) (m/Pa)
-P_AREA = 5       # pair contact area min(S_a, S_b) (m²)
+P_AREA = 5       # pair contact area min(S_a, S_b) (m²); interface bonds carry their own (shift[:, 4])
 P_KR = 6         # bending/torsion stiffness (G_a + G_b) S²/(12 (a_a + a_b)) (N·m)
 P_GSUM = 7       # G_a + G_b (Pa)
 

@@ -131,6 +131,9 @@ def _build(cfg):
             txz = 0.0
             tyz = 0.0
             m = n_nbr[i]
+            linked = 0.0 + m    # bond directions the links fill (weighted at interfaces)
+            if REST_OFFSET:
+                linked = 0.0
             for k in range(m):
                 j = nbr[i, k]
                 kj = kind[j]
@@ -138,9 +141,16 @@ def _build(cfg):
                 r = sqrt(dx * dx + dy * dy + dz * dz)
                 # geometric split (laws.geometric_split) as a multiply-add: ξ⁰ = α + β r
                 col = KC.PAIR_BASE + kj * KC.NP
-                if REST_OFFSET:   # a bond whose rest length is not a_i + a_j (interface)
-                    r -= shift[nbr_pair[i, k], 3]
-                sum_xi += ktab[ki, col + KC.P_XI_ALPHA] + ktab[ki, col + KC.P_XI_BETA] * r
+                if REST_OFFSET:
+                    # a bond whose rest length is not a_i + a_j (interface), counted as the
+                    # m = S_p/S_i bond directions of i it stands for (lattice.interface_bonds)
+                    p = nbr_pair[i, k]
+                    r -= shift[p, 3]
+                    w = shift[p, 5] if i < j else shift[p, 6]
+                    linked += w
+                    sum_xi += w * (ktab[ki, col + KC.P_XI_ALPHA] + ktab[ki, col + KC.P_XI_BETA] * r)
+                else:
+                    sum_xi += ktab[ki, col + KC.P_XI_ALPHA] + ktab[ki, col + KC.P_XI_BETA] * r
                 if ROT_AVERAGED:
                     dvx = vel[j, 0] - vel[i, 0]
                     dvy = vel[j, 1] - vel[i, 1]
@@ -159,7 +169,7 @@ def _build(cfg):
                     txy += hx * hy
                     txz += hx * hz
                     tyz += hy * hz
-            xi_bar[i] = mean_strain_with_free_faces(sum_xi, m, ktab[ki, KC.NDIR], ktab[ki, KC.B],
+            xi_bar[i] = mean_strain_with_free_faces(sum_xi, linked, ktab[ki, KC.NDIR], ktab[ki, KC.B],
                                                     ktab[ki, KC.TWO_G], P_EXT)
             if ROT_AVERAGED:
                 # least-squares rigid spin of the neighbourhood: I_g ω = Σ r × Δv with

@@ -48,8 +48,9 @@ from .laws import central_stress, rotate_tangential, rotate_vector
 def bond_vector(pos, i, j, p, shift, periodic):
     """x_j − x_i (+ the pair's periodic image shift, seen from the smaller index), metres.
 
-    ``shift`` (npairs or 1, 4): columns 0..2 the periodic image shift (m), column 3 the rest
-    offset δ = r0 − (a_i + a_j) of an interface bond (m, read by the pair law only).
+    ``shift`` (npairs or 1, 7): columns 0..2 the periodic image shift (m); read by the pair
+    law only, with interface bonds: 3 the rest offset δ = r0 − (a_i + a_j) (m), 4 the pair's
+    contact area S_p (m²), 5 and 6 its weights m_i, m_j at pair_i and pair_j (System._bonds).
 
     ``periodic`` is a compile-time constant of the caller; LLVM folds the branch away.
     """
@@ -264,6 +265,8 @@ def build_sweep(*, PERIODIC, REST_OFFSET, SHEAR, USE_OMEGA, BENDING, VISC_N, VIS
                         q_a += shift[p, 3] * a_a / (a_a + ktab[kb, KC.A])
                         q_b = r - q_a
                     S = ktab[ka, col + KC.P_AREA]
+                    if REST_OFFSET:
+                        S = shift[p, 4]   # an interface bond's own area (lattice.interface_bonds)
                     pair_diss = 0.0
                     if VISC_N:
                         eta_n = 0.5 * (ktab[ka, KC.ETA_N] + ktab[kb, KC.ETA_N])
@@ -367,6 +370,8 @@ def build_sweep(*, PERIODIC, REST_OFFSET, SHEAR, USE_OMEGA, BENDING, VISC_N, VIS
                         if BENDING:
                             # resistance to relative rotation: M' = k_r (ω_b − ω_a), +M on ia, −M on ib
                             k_r = ktab[ka, col + KC.P_KR]
+                            if REST_OFFSET:   # (G_a + G_b) S_p²/(12 (a_a + a_b))
+                                k_r = ktab[ka, col + KC.P_GSUM] * S * S / (12.0 * (a_a + ktab[kb, KC.A]))
                             spx = wx + spin_n * mx_h
                             spy = wy + spin_n * my_h
                             spz = wz + spin_n * mz_h

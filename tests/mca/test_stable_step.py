@@ -149,6 +149,20 @@ def test_two_material_group():
     _check(s, "two-material group", 1.51)
 
 
+@pytest.mark.parametrize("rotation, ratio_max", [("explicit", 1.86), ("averaged", 5.45)])
+def test_mixed_packing_group(rotation, ratio_max):
+    """SC steel under FCC aluminium of size d/√2 in one group: interface bonds with their
+    own areas, rest offsets and weights (lattice.interface_bonds), up to 12 partners.
+    Measured bound/λ_max 1.8031 (explicit), 5.2962 (averaged)."""
+    lower = Body("lower", ((0, 0, 0), (2 * D, 2 * D, 2 * D)), STEEL, "sc", D, group="g")
+    z0 = 2 * D + 1.05 * 0.5 * (D + D / np.sqrt(2))
+    upper = Body("upper", ((0, 0, z0), (2 * D, 2 * D, z0 + 1.5 * D)), SOFT, "fcc", D / np.sqrt(2),
+                 group="g", origin=(0, 0, z0))
+    s = System([lower, upper], rotation=rotation, parallel=False)
+    assert s.n_interface_bonds == 25
+    _check(s, f"mixed-packing group {rotation}", ratio_max)
+
+
 def _cracked(rotation="explicit"):
     """SC block 6×4×4 with a material strength; the bonds across x = 2.5 d removed (as bond
     breaking does, System._set_pairs) and the right part pressed 1 % of d onto the left
@@ -184,23 +198,92 @@ def _noise_run(system, dt, steps, rng):
     return system.energies()["total"] / e0
 
 
-@pytest.mark.parametrize("packing, rotation", [("sc", "explicit"), ("fcc", "none")])
+def _shadow_run(system, dt, steps, rng):
+    """Run ``steps`` single steps from small random velocities; per step the leapfrog's
+    conserved quantity of the linearised system and the energy (J), from the dense
+    mass-scaled stiffness A of :func:`fd_matrix` at the start (zero history) and the
+    half-step velocities (no net momentum or angular momentum) — not from the engine's
+    energy bookkeeping:
+
+        H^n = ½ Σ m v^{n−1/2}·v^{n+1/2} + ½ Σ J ω^{n−1/2}·ω^{n+1/2} + ½ yᵀ A y,
+        E^n = ½ Σ m |v̄^n|² + ½ Σ J |ω̄^n|² + ½ yᵀ A y,   v̄^n = (v^{n−1/2} + v^{n+1/2})/2,
+
+    y = (√m u, √J θ) the mass-scaled displacements and rotations at t_n (θ integrated from
+    the half-step spins). For x'' = −M⁻¹K x leapfrog keeps H exactly, and per mode
+    H = E − (ω dt/2)² ½ω²x², so H ≤ E ≤ H/(1 − (ω_max dt/2)²) while ω_max dt < 2: the
+    energy oscillates inside that envelope and never leaves it unless the step is unstable.
+    Returns (H, E) arrays over the steps."""
+    A = fd_matrix(system)
+    rot = system.physics().kernel.rotation == "explicit"
+    system._dt = dt                    # bypass set_dt's refusal on purpose
+    x0 = system.positions.copy()
+    m = system.mass[:, None]
+    v = 1e-3 * rng.standard_normal((system.n, 3))
+    # no net momentum or angular momentum: a rigid drift or turn of the block would carry
+    # its vibrations away from the linearisation (measured: |H/H0 − 1| ∝ amplitude, 1e-4)
+    v -= (m * v).sum(axis=0) / m.sum()
+    r = x0 - (m * x0).sum(axis=0) / m.sum()
+    inertia = (m[:, 0, None, None] * ((r * r).sum(axis=1)[:, None, None] * np.eye(3)
+                                      - r[:, :, None] * r[:, None, :])).sum(axis=0)
+    v -= np.cross(np.linalg.solve(inertia, (m * np.cross(r, v)).sum(axis=0)), r)
+    system.half_step_velocities[:] = v
+    sqm = np.sqrt(system.mass)[:, None]
+    sqj = np.sqrt(system.inertia)[:, None]
+    theta = np.zeros((system.n, 3))
+    H, E = [], []
+    for _ in range(steps):
+        y = (sqm * (system.positions - x0)).ravel()
+        if rot:
+            y = np.concatenate([y, (sqj * theta).ravel()])
+        u = 0.5 * y @ A @ y
+        v_minus = system.half_step_velocities.copy()
+        w_minus = system.angular_velocities.copy()
+        system.advance(1)
+        v_plus, w_plus = system.half_step_velocities, system.angular_velocities
+        k_h = 0.5 * float((system.mass[:, None] * v_minus * v_plus).sum())
+        k_e = 0.5 * float((system.mass[:, None] * (0.5 * (v_minus + v_plus)) ** 2).sum())
+        if rot:
+            k_h += 0.5 * float((system.inertia[:, None] * w_minus * w_plus).sum())
+            k_e += 0.5 * float((system.inertia[:, None] * (0.5 * (w_minus + w_plus)) ** 2).sum())
+            theta += dt * w_plus
+        H.append(k_h + u)
+        E.append(k_e + u)
+    return np.array(H), np.array(E)
+
+
+@pytest.mark.parametrize("packing, rotation, h_bound", [
+    # max |H/H0 − 1| over the 3000 steps, measured 2.55e-6 here (2.1e-6 … 2.9e-6 over
+    # seeds 1–3): the laws' nonlinearity at these strains (it scales with the amplitude)
+    ("sc", "explicit", 8e-6),
+    ("fcc", "none", 6e-7),         # measured 1.0e-7 here (1.3e-7 … 2.0e-7 over seeds 1–3)
+])
 def test_step_above_the_exact_limit_blows_up_and_the_shipped_step_does_not(packing, rotation,
-                                                                           rng):
+                                                                           h_bound, rng):
     """1.05 × the exact limit 2/√λ_max (dense eigenvalue): the top mode grows by ~1.9 per
-    step, 400 steps from noise diverge. At the shipped step (2/√bound) the same run stays
-    bounded: measured energy ratio after 3000 steps 1.25 (sc explicit), 1.17 (fcc none) —
-    the synchronised-velocity energy of modes near the limit oscillates about the
-    conserved shadow energy; an unstable mode would grow without bound."""
+    step, 400 steps from noise diverge. At the shipped step (2/√bound) the same noise runs
+    3000 steps with leapfrog's conserved quantity H constant (to the nonlinearity of the
+    laws at strains ~1e-7) and the energy inside its stable envelope
+    H ≤ E ≤ H/(1 − (dt/dt_exact)²) (see :func:`_shadow_run`). The old check (energy ratio
+    after 3000 steps below 1.6, measured 1.25 / 1.17: the energy of modes near the limit
+    swings inside that envelope) passed a run whose kick pumped |v| by 1e-4 per step (H up
+    21 %, final ratio 1.47); this one measures 2.1e-1 there against its bound 8e-6.
+    """
     s = block(packing, 3, rotation=rotation, parallel=False)
     dt_exact = 2.0 / np.sqrt(exact_lambda(s))
     state = s.checkpoint()
     above = _noise_run(s, 1.05 * dt_exact, 400, rng)
     assert not (above < 1e6), f"1.05 x the exact limit did not diverge (ratio {above:.3g})"
     s.restore(state)
-    shipped = _noise_run(s, s.stable_dt(), 3000, rng)
-    print(f"{packing} {rotation}: energy ratio at the shipped dt after 3000 steps {shipped:.4f}")
-    assert shipped < 1.6
+    dt = s.stable_dt()
+    H, E = _shadow_run(s, dt, 3000, rng)
+    drift = np.abs(H / H[0] - 1.0).max()
+    rho2 = (dt / dt_exact) ** 2
+    ratio = E / H
+    print(f"{packing} {rotation}: dt/dt_exact {dt / dt_exact:.4f}, max |H/H0 - 1| {drift:.2e}, "
+          f"E/H in [{ratio.min():.6f}, {ratio.max():.4f}] (envelope [1, {1 / (1 - rho2):.4f}]), "
+          f"E/E0 at the end {E[-1] / E[0]:.4f}")
+    assert drift < h_bound
+    assert ratio.min() > 1.0 - 3 * h_bound and ratio.max() < 1.0 / (1.0 - rho2)
 
 
 def test_step_above_limit_is_refused_with_the_limit():
