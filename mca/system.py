@@ -763,13 +763,40 @@ class System:
         before = diagnostics.energies(self, snap)["total"]
         self._broken_pairs.append(np.c_[np.full(len(lost), step), lost].astype(np.int64))
         self._set_pairs(pi, pj, kept[0], kept[1] if per_pair_shift else None)
-        # the energy drops at fixed positions by what the removed bonds held beyond what their
-        # faces keep as contact springs (a bond broken in compression stays a compressed
-        # contact); the synchronised v^n = v^{n-1/2} + a^n dt/2 moves with the new forces, so
-        # the jump is taken in kinetic + elastic as energies() reports them. Booked as
-        # fracture energy: kinetic + elastic + dissipated + fracture stays the conserved sum
+        self._kick_across_the_break(snap, diagnostics.evaluate(self))
+        # the energy drops at fixed positions and velocities by what the removed bonds held
+        # beyond what their faces keep as contact springs (a bond broken in compression stays
+        # a compressed contact). Booked as fracture energy: kinetic + elastic + dissipated +
+        # fracture stays the conserved sum
         self.fracture_energy += before - diagnostics.energies(self, diagnostics.evaluate(self))["total"]
         return len(lost)
+
+    def _kick_across_the_break(self, old, new) -> None:
+        """Bonds broken at t_n: the kick v^{n+1/2} = v^{n−1/2} + (dt_prev + dt)/2 · F^n/m̃ spans
+        dt_prev/2 before t_n, when the bonds still held. That part is given the old forces:
+        v^{n−1/2} += (dt_prev/2)(F_old − F_new)/m̃ (and ω with the torques), so the velocity
+        v^n is continuous through the break (the synchronised kinetic energy does not jump)
+        and the energy released is the bonds' stored energy at fixed positions. Without it
+        the new forces acted over the whole kick: an O(dt F v) error in the fracture energy
+        (10 % of it for a crack face at 15 m/s, tests/mca/test_fracture_balance.py). The
+        change is internal, so momentum and angular momentum are unchanged. The pair (and
+        contact) history is first committed to t_n with the velocities of [t_{n−1}, t_n]
+        (as :meth:`stop` does): the stored v^{n−1/2} no longer is that interval's."""
+        self._h[0][:] = new.history
+        if new.contact_history is not None:
+            self.contacts.history[:] = new.contact_history
+        self._history_current = True
+        h = 0.5 * self.previous_dt
+        dv = h * (old.force - new.force) / self.mass[:, None]
+        mask = self.bc_mask if self.bc_mask.shape[0] == self.n else None
+        if mask is not None:
+            dv *= 1.0 - mask[:, :3]
+        self._v[0] += dv
+        if self.kernels().explicit:
+            dw = h * (old.torque - new.torque) / self.inertia[:, None]
+            if mask is not None:
+                dw *= 1.0 - mask[:, 3:]
+            self._w[0] += dw
 
     def _set_pairs(self, pi, pj, hist, shift=None) -> None:
         self._pairs_version = getattr(self, "_pairs_version", 0) + 1   # stale stable limit

@@ -3,9 +3,11 @@
 Steel (K = 170 GPa, G = 79 GPa) sc blocks of 4³ automata at 500 m/s. The impact stress
 is about ρ v_P V/2 = 7800 · 5950 · 250 ≈ 12 GPa, so a strength of 1 GPa must break bonds.
 Measured (with the rigorous stable step and the kinematic limit): 328 bonds broken, the
-first at step 20 (the first check after the blocks meet); momentum error 3e-16; peak total
-energy 1.000055 of the initial, final 0.986 (the elastic energy of the broken bonds leaves
-with them, booked as the fracture energy, 0.0148); E + fracture 1.00088 at the end. A strength too high to reach is covered by
+first at step 20 (the first check after the blocks meet); momentum error 8e-17; peak total
+energy 1.000055 of the initial, final 0.983 (the elastic energy of the broken bonds leaves
+with them, booked as the fracture energy, 0.0182; 0.0148 before the kick across a break
+took the old forces for its first half, System._kick_across_the_break); E + fracture
+1.00082 at the end (1.00088 before). A strength too high to reach is covered by
 tests/mca/test_fracture_engine.py (bit-identical to no strength).
 """
 import json
@@ -32,7 +34,7 @@ def test_lab_impact_reports_broken_bonds():
     assert out["peak_total_rel"] <= 1.0002                # measured 1.000055
     assert out["final_total_rel"] < 1.0          # fracture takes energy, never gives it
     # the energy account closes with the fracture term: E + fracture stays the initial
-    # (measured 1.00088, bound 3x) while fracture itself is far larger than that (0.0148)
+    # (measured 1.00082, bound 3x) while fracture itself is far larger than that (0.0182)
     assert out["fracture_rel"] > 0.01
     assert abs(out["final_balance_rel"] - 1) < 0.0027, out
     assert out["peak_balance_rel"] <= 1.0027
