@@ -10,7 +10,8 @@ agreement says nothing about the choice itself:
   (G_a + G_b) S²/(12 (a_a + a_b)) with the pair's area S;
 - the shear-rate form (G_a + G_b)(ω_ab − (q_a ω_a + q_b ω_b)/r) × n (lever-weighted, equal
   to the spec's −(G_a γ̇_a + G_b γ̇_b) only for equal automata), evaluated on the mid-step
-  axis x − dt/2 Δv, and the objective update of τ and M (second-order rotation);
+  axis x − dt/2 Δv, and the objective update of τ and M (τ carried by the rotation of the
+  pair axis through the mid-step axis, then twisted; M by a second-order rotation);
 - free directions counted with the zero-traction strain ξ̄ B/(2G) (§5 at P_ext = 0);
 - averaged rotation as the least-squares spin I_g⁻¹ Σ r × Δv (with a 1e-9 regularisation);
 - interface bonds: the law at r − δ, the gap δ shared in proportion to the sizes, the
@@ -134,7 +135,7 @@ def forces(system, pos, vel, omega, hist, dt, dt_hist=None):
         # lever-weighted shear angles (equal automata: −(G_a γ̇_a + G_b γ̇_b) exactly)
         rate = np.cross((Ga + Gb) * (w - (qa / r)[:, None] * oa - (qb / r)[:, None] * ob), m)
         spin_n = 0.5 * np.einsum("pk,pk->p", oa + ob, m)
-        tau = _rotate_tangential(hist[:, :3], n, spin_n * dt_hist) - dt_hist * rate
+        tau = _rotate_tangential(hist[:, :3], n, m, spin_n * dt_hist) - dt_hist * rate
         new_hist[:, :3] = tau
         if cfg.viscous_tangential:
             eta = 0.5 * (kt[ka, KC.ETA_T] + kt[kb, KC.ETA_T])
@@ -170,9 +171,10 @@ def forces(system, pos, vel, omega, hist, dt, dt_hist=None):
     return f, t, new_hist
 
 
-def _rotate_tangential(tau, n, twist):
+def _rotate_tangential(tau, n, m, twist):
     mag = np.linalg.norm(tau, axis=1)
-    p = tau - np.einsum("pk,pk->p", tau, n)[:, None] * n
+    f = np.einsum("pk,pk->p", tau, n) / np.einsum("pk,pk->p", m, n)
+    p = tau - f[:, None] * m
     pm = np.linalg.norm(p, axis=1)
     scale = np.divide(mag, pm, out=np.ones_like(mag), where=pm > 0)
     p = p * scale[:, None]

@@ -64,19 +64,27 @@ def free_face_strain(xi_bar, B_i, two_G_i, p_ext):
 
 
 @jit_inline
-def rotate_tangential(tx, ty, tz, nx, ny, nz, twist):
+def rotate_tangential(tx, ty, tz, nx, ny, nz, mx, my, mz, twist):
     """Carry a stored tangential vector with the pair (objective update).
 
-    Projects the vector onto the new tangent plane (normal n) keeping its length — the
-    rotation of the pair axis — then turns it by the angle ``twist`` (rad) about n — the
-    pair's spin about its axis. A rigid rotation of the whole body thus leaves the stored
-    stress unchanged relative to the pair. Returns the new (x, y, z).
+    Turns the vector from the old tangent plane into the new one (normal n) by the rotation
+    that takes the old pair axis to the new one — for a vector normal to the old axis that
+    rotation is τ − (τ·n)(n_old + n)/(1 + n_old·n), and n_old + n lies along the mid-step
+    axis m to second order, so τ − (τ·n)/(m·n) m (exactly in the new plane) — keeping its
+    length, then turns it by the angle ``twist`` (rad) about n, the pair's spin about its
+    axis. A rigid rotation of the whole body thus leaves the stored stress unchanged
+    relative to the pair; each step's carry is exact to third order in the step's angle.
+    (Projecting on the new plane instead, τ − (τ·n) n, shortens the part of τ across the
+    plane of rotation by 1 − cos α and so turns τ by O(α²) per step: a pair turned by 90° in
+    1000 steps kept τ to 5.7e-4 instead of 5.7e-8, tests/mca/test_invariants.py.) ``m`` = n
+    for a history set at the current time.
+    Returns the new (x, y, z).
     """
     mag2 = tx * tx + ty * ty + tz * tz
-    tn = tx * nx + ty * ny + tz * nz
-    px = tx - tn * nx
-    py = ty - tn * ny
-    pz = tz - tn * nz
+    f = (tx * nx + ty * ny + tz * nz) / (mx * nx + my * ny + mz * nz)
+    px = tx - f * mx
+    py = ty - f * my
+    pz = tz - f * mz
     p2 = px * px + py * py + pz * pz
     if p2 > 0.0:
         s = sqrt(mag2 / p2)

@@ -327,7 +327,7 @@ def build_sweep(*, PERIODIC, REST_OFFSET, SHEAR, USE_OMEGA, BENDING, VISC_N, VIS
                         spin_n = 0.5 * ((oax + obx) * mx_h + (oay + oby) * my_h + (oaz + obz) * mz_h)
                         twist = spin_n * dt_hist
                         t0x, t0y, t0z = rotate_tangential(hist[p, 0], hist[p, 1], hist[p, 2],
-                                                          nx, ny, nz, twist)
+                                                          nx, ny, nz, mx_h, my_h, mz_h, twist)
                         taux = t0x - dt_hist * rate_x
                         tauy = t0y - dt_hist * rate_y
                         tauz = t0z - dt_hist * rate_z

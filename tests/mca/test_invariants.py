@@ -166,3 +166,127 @@ def test_two_material_body_conserves_energy_with_explicit_rotation(rng):
     for _ in range(4):
         s.advance(500)
         assert abs(s.energies()["total"] / e0 - 1.0) < 0.01
+
+
+ALU = SOFT
+
+
+def _so3(w):
+    """exp([w]×): the rotation by |w| (rad) about w."""
+    angle = np.linalg.norm(w)
+    return random_rotation_about(w / angle, angle) if angle > 0 else np.eye(3)
+
+
+def _free_rotation(inertia, L, times, substeps=1000):
+    """Orientations R(t) of a torque-free rigid body with inertia tensor ``inertia`` (at
+    R = 1) and angular momentum L: Ṙ = [ω]× R, ω = R I⁻¹ Rᵀ L (Euler's equations), midpoint
+    Lie steps; ``times`` ascending (s). Exact to 1e-9 rad here."""
+    inv = np.linalg.inv(inertia)
+    R, t, out = np.eye(3), 0.0, []
+    for t_end in times:
+        h = (t_end - t) / substeps
+        for _ in range(substeps):
+            w1 = R @ inv @ R.T @ L
+            mid = _so3(0.5 * h * w1) @ R
+            R = _so3(h * (mid @ inv @ mid.T @ L)) @ R
+        t = t_end
+        out.append(R.copy())
+    return out
+
+
+def test_prestressed_free_body_moves_rigidly_with_its_stress():
+    """A free two-material body (steel SC 4 × 4 × 3 layers under aluminium SC 4 × 4 × 3, one
+    group) whose aluminium layers were moved 0.2 % closer together sideways after bonding,
+    relaxed (local damping): a self-equilibrated prestress (|σ| up to 9.7e7 Pa, residual
+    force 6e-5 of a bond force at strain 1e-4). Given the velocities and spins of a rigid
+    motion — translation V and spin Ω about the oblique axis (1, 2, 2)/3 — it runs free for a
+    quarter turn (32 000 steps, Ω dt = 4.9e-5). Reference: the torque-free rigid body with
+    the automata's inertia tensor (Euler's equations: it precesses, Ω is not a principal
+    axis), the centre of mass moving at V. Measured, worst of the four checks: positions
+    within 2.0e-5 d of the rigid motion; each automaton's stress in the body frame RᵀσR
+    within 2.8e-4 of max|σ| of its initial value (the centrifugal load, ρ(ΩR)² ≤ 1e-3 of
+    it, and 1/16 of the change at 4 × Ω: it is that; a stress that did not turn with the body
+    would be off by O(1)); elastic energy
+    within 1.5e-7 of itself; kinetic energy within 4.2e-8 of the rigid body's."""
+    s = System([Body("steel", ((0, 0, 0), (3 * D, 3 * D, 2 * D)), STEEL, "sc", D, group="g"),
+                Body("alu", ((0, 0, 3 * D), (3 * D, 3 * D, 5 * D)), ALU, "sc", D, group="g")],
+               parallel=False)
+    top = s.kind == 1
+    x = s.positions
+    c = x[top].mean(axis=0)
+    x[top] = c + (x[top] - c) * np.array([1 - 2e-3, 1 - 2e-3, 1.0])
+    s.set_dt(0.5 * s.stable_dt())
+    s.set_damping(0.05)
+    s.advance(3000)
+    s.set_damping(0.0, compiled=True)
+    s.stop()
+    assert np.abs(s.evaluate().force).max() < 1e-4 * bond_force_scale(s)
+    sigma0 = s.stress()
+    scale = np.abs(sigma0).max()
+    e_el0 = s.energies()["elastic"]
+    m = s.mass
+    x0 = s.positions.copy()
+    cm = (m[:, None] * x0).sum(axis=0) / m.sum()
+    r0 = x0 - cm
+    inertia = ((m[:, None, None] * ((r0 * r0).sum(axis=1)[:, None, None] * np.eye(3)
+                                    - r0[:, :, None] * r0[:, None, :])).sum(axis=0)
+               + s.inertia.sum() * np.eye(3))
+    steps = 32000
+    V = np.array([3.0, -2.0, 1.0])
+    Omega = np.array([1.0, 2.0, 2.0]) / 3 * (np.pi / 2) / (steps * s.dt)
+    # v^{−1/2}: the rigid velocity half a step before t = 0
+    s.half_step_velocities[:] = V + np.cross(Omega, r0 @ _so3(-0.5 * s.dt * Omega).T)
+    s.angular_velocities[:] = Omega
+    L = inertia @ Omega
+    kinetic = 0.5 * m.sum() * V @ V + 0.5 * Omega @ L
+    times = [(k + 1) * steps // 4 * s.dt for k in range(4)]
+    worst = np.zeros(4)
+    for t, R in zip(times, _free_rotation(inertia, L, times)):
+        s.advance(steps // 4)
+        rigid = cm + V * t + r0 @ R.T
+        body_frame = np.einsum("ji,njk,kl->nil", R, s.stress(), R)
+        e = s.energies()
+        worst = np.maximum(worst, [np.abs(s.positions - rigid).max() / D,
+                                   np.abs(body_frame - sigma0).max() / scale,
+                                   abs(e["elastic"] / e_el0 - 1), abs(e["kinetic"] / kinetic - 1)])
+    print("free prestressed body, quarter turn: |x - rigid|/d %.2e, |R^T s R - s0|/|s0| %.2e, "
+          "elastic %.2e, kinetic %.2e" % tuple(worst))
+    assert scale > 5e7                                       # the prestress is really there
+    assert worst[0] < 6e-5
+    assert worst[1] < 8e-4
+    assert worst[2] < 5e-7
+    assert worst[3] < 1.5e-7
+
+
+def test_stored_shear_of_a_turning_pair_turns_with_it():
+    """The objective carry of a linked pair's tangential stress (laws.rotate_tangential): a
+    lone pair holding τ0 (across and along the plane of the turn) turned rigidly about an
+    oblique axis by 90° in 1000 exact increments (chord velocities; both spins the chord's
+    rotation rate plus the turn's spin about the pair axis, so the contact points do not
+    slip and only the carry acts): the stored τ must be R τ0. Measured |τ − R τ0| / |τ0| =
+    5.65e-8. Before (the stored τ
+    projected on the new tangent plane, τ − (τ·n) n, which shortens its part across the plane
+    of the turn by 1 − cos α each step): 5.67e-4, an O(Ω dt) error that grows with the angle."""
+    s = System([Body("pair", ((0, 0, 0), (D, 0, 0)), STEEL, "sc", D)], parallel=False)
+    s.set_dt(0.2 * s.stable_dt())
+    axis = np.array([0.3, 0.2, 1.0]) / np.linalg.norm([0.3, 0.2, 1.0])
+    tau0 = np.array([0.0, 1.0, 0.7]) * 1e6          # Pa, normal to the axis x
+    s.history[0, :3] = tau0
+    n_turn = 1000
+    phi = np.pi / 2 / n_turn
+    R_step = random_rotation_about(axis, phi)
+    for _ in range(n_turn):
+        x = s.positions.copy()
+        c = x.mean(axis=0)
+        v = ((x - c) @ R_step.T + c - x) / s.dt
+        s.prescribe_velocity(np.arange(s.n), v, set_current=False)
+        s.advance(1)
+        # the spins the next step pairs with this chord: no slip of the contact points
+        dv = v[1] - v[0]
+        h = (s.positions[1] - s.positions[0]) - 0.5 * s.dt * dv
+        m = h / np.linalg.norm(h)
+        s.angular_velocities[:] = np.cross(m, dv) / np.linalg.norm(h) + (axis @ m) * phi / s.dt * m
+    tau = s.evaluate().history[0, :3]
+    err = np.linalg.norm(tau - random_rotation_about(axis, np.pi / 2) @ tau0) / np.linalg.norm(tau0)
+    print(f"turned pair: |tau - R tau0| / |tau0| = {err:.2e}")
+    assert err < 1.7e-7
