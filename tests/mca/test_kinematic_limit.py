@@ -80,26 +80,29 @@ def test_no_contacts_no_kinematic_limit():
 
 def test_fast_impact_rebounds_without_tunnelling_energy_balanced():
     """3000 m/s (impact strain 0.25): rebound, the blocks end apart on their own sides,
-    every overrun redone. Measured: peak E/E0 1.0007 (edge 2), gap +1.08e-3 m, 1 redo."""
+    every overrun redone. Measured: peak E/E0 1.000697, final 1.000581 (edge 2), gap
+    +1.08e-3 m, 1 redo; bounds 3x the deviations (they were 5e-3)."""
     s = _blocks(3000.0)
     peak, final = _run_to_separation(s)
     assert _gap(s) > 0.5 * D
     v = s.velocities()[:, 2]
     assert v[s.body_of == 1].mean() > 0 and v[s.body_of == 0].mean() < 0   # moving apart
-    assert peak < 1.005 and abs(final - 1) < 0.005
+    assert peak < 1.0021 and abs(final - 1) < 1.75e-3
     assert s.contact_redos == s.contact_skin_overruns
 
 
 def test_outrun_chunks_are_redone_not_counted(monkeypatch):
     """Without the kinematic limit (fraction patched to 4: the elastic step governs, as the
     old code ran) the list is outrun and every such chunk is redone from the saved state
-    with a fresh list; the impact stays sound. Measured: 4 overruns, 4 redos, peak 1.0008."""
+    with a fresh list; the impact stays sound. Measured: 4 overruns, 4 redos, peak E/E0
+    1.000000 (never above the start), final 0.998965; bounds 3x the deviation (the peak's
+    was 5e-3, the final unchecked)."""
     monkeypatch.setattr(limits, "KINEMATIC_FRACTION", 4.0)
     s = _blocks(3000.0)
     peak, final = _run_to_separation(s)
     assert s.contact_skin_overruns > 0                  # the situation the redo exists for
     assert s.contact_redos == s.contact_skin_overruns
-    assert _gap(s) > 0.5 * D and peak < 1.005
+    assert _gap(s) > 0.5 * D and peak < 1.0 + 3.1e-3 and abs(final - 1) < 3.1e-3
 
 
 def test_an_outrun_that_cannot_be_redone_stops_with_a_numerical_error(monkeypatch):
