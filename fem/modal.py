@@ -269,7 +269,13 @@ def _align_pair(V, Mmat, Kmat, pair, transverse):
     return [w for _, w in out]
 
 
-def _name(sh, axis, rigid_mode: bool) -> str:
+def mode_name(sh, axis, rigid_mode: bool) -> str:
+    """Name of one mode from its kinetic-energy shares ``sh`` (dict x, y, z, rotation about the
+    bar axis, summing to 1 over x, y, z): ``torsion``, ``axial``, ``bending-<dir>``,
+    ``bending`` (transverse, no single direction), ``mixed`` or ``rigid``.
+
+    Pure (numpy-free) so that other discretisations (the automata, hybrid/lattice_modes.py)
+    classify their modes with the same rule."""
     if rigid_mode:
         return "rigid"
     names = "xyz"
@@ -283,6 +289,37 @@ def _name(sh, axis, rigid_mode: bool) -> str:
     if 1.0 - sh[names[axis]] > LABEL_SHARE:
         return "bending"
     return "mixed"
+
+
+def number_labels(names) -> list[str]:
+    """Ordinals per family, by ascending frequency: ``bending-y`` -> ``bending-y-1``, ...;
+    ``mixed``, ``rigid`` and ``bending`` (of no single direction: a split, mixed pair on a
+    coarse mesh; mode_keys still orders it in its family) stay without one."""
+    counts: dict[str, int] = {}
+    labels = []
+    for base in names:
+        counts[base] = counts.get(base, 0) + 1
+        labels.append(f"{base}-{counts[base]}" if base not in ("mixed", "rigid", "bending") else base)
+    return labels
+
+
+def degenerate_pairs(freqs, is_rigid):
+    """Start indices i of the pairs (i, i+1) closer than PAIR_GAP in frequency (not rigid),
+    scanned left to right, a mode belonging to one pair at most."""
+    out, i = [], 0
+    while i + 1 < len(freqs):
+        gap = abs(freqs[i + 1] - freqs[i]) / max(freqs[i + 1], 1e-300)
+        if gap < PAIR_GAP and not is_rigid[i]:
+            out.append(i)
+            i += 2
+        else:
+            i += 1
+    return out
+
+
+def is_bending_pair(shares, axis) -> bool:
+    """Both modes of a pair transverse (axial share below 1 − LABEL_SHARE) and not torsion."""
+    return all(1.0 - s["xyz"[axis]] > LABEL_SHARE and s["rotation"] < LABEL_SHARE for s in shares)
 
 
 def label_modes(V, Mmat, Kmat, freqs, modes, rigid=False):
@@ -300,25 +337,11 @@ def label_modes(V, Mmat, Kmat, freqs, modes, rigid=False):
     fmax = max(freqs) if freqs else 0.0
     is_rigid = [rigid and f < 1e-3 * max(fmax, 1e-30) for f in freqs]
     modes = list(modes)
-    i = 0
-    while i + 1 < len(modes):
-        gap = abs(freqs[i + 1] - freqs[i]) / max(freqs[i + 1], 1e-300)
-        if gap < PAIR_GAP and not is_rigid[i]:
-            sh = [_shares(V, Mmat, modes[j], tang) for j in (i, i + 1)]
-            if all(1.0 - s["xyz"[axis]] > LABEL_SHARE and s["rotation"] < LABEL_SHARE for s in sh):
-                modes[i], modes[i + 1] = _align_pair(V, Mmat, Kmat, modes[i:i + 2], transverse)
-            i += 2
-        else:
-            i += 1
+    for i in degenerate_pairs(freqs, is_rigid):
+        if is_bending_pair([_shares(V, Mmat, modes[j], tang) for j in (i, i + 1)], axis):
+            modes[i], modes[i + 1] = _align_pair(V, Mmat, Kmat, modes[i:i + 2], transverse)
     shares = [_shares(V, Mmat, u, tang) for u in modes]
-    counts: dict[str, int] = {}
-    labels = []
-    for sh, rig in zip(shares, is_rigid):
-        base = _name(sh, axis, rig)
-        counts[base] = counts.get(base, 0) + 1
-        # a bending mode of no single direction (a split, mixed pair on a coarse mesh) has no
-        # per-direction ordinal: plain "bending" (mode_keys still orders it in its family)
-        labels.append(f"{base}-{counts[base]}" if base not in ("mixed", "rigid", "bending") else base)
+    labels = number_labels([mode_name(sh, axis, rig) for sh, rig in zip(shares, is_rigid)])
     return labels, shares, modes
 
 

@@ -17,9 +17,11 @@ STEEL = {"E": 210e9, "nu": 0.3, "rho": 7800.0}
 SIZE_FIELDS = {"box": ("LX", "LY", "LZ"), "cylinder": ("R", "H"), "cone": ("R_BOTTOM", "R_TOP", "H")}
 
 
-def add_body_arguments(p) -> None:
-    """Options describing the body, its material, mesh and clamped faces."""
-    p.add_argument("--model", choices=["fem"], default="fem", help="discretisation (only fem here)")
+def add_body_arguments(p, models=("fem",)) -> None:
+    """Options describing the body, its material, mesh and clamped faces; ``models``: the
+    discretisations the command offers (``--model``)."""
+    p.add_argument("--model", choices=list(models), default="fem",
+                   help="discretisation" if len(models) > 1 else "discretisation (only fem here)")
     p.add_argument("--shape", choices=sorted(SIZE_FIELDS), default="box",
                    help="body shape (box: axis-aligned from the origin; cylinder/cone: axis +z)")
     p.add_argument("--size", default="1,0.1,0.1",
