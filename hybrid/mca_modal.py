@@ -73,8 +73,25 @@ def check_size(size, packing: str, d: float, rotation: str) -> int:
     return dofs
 
 
+def eigen_solver(name: str):
+    """(callable for mca.modal.eigenmodes or None, the name used): ``scipy`` (SuperLU +
+    ARPACK), ``slepc`` (fem.eigen: MUMPS Cholesky + Krylov–Schur, about 2x faster and 2.5x
+    leaner at 6·10⁴ DOF) or ``auto`` (slepc when slepc4py imports)."""
+    from fem import eigen
+
+    if name not in ("auto", "scipy", "slepc"):
+        raise InputError(f"solver: unknown eigensolver {name!r}; valid: auto, scipy, slepc")
+    if name == "auto":
+        name = "slepc" if eigen.available() else "scipy"
+    if name == "slepc":
+        if not eigen.available():
+            raise InputError("solver: slepc4py is not installed; use --solver scipy")
+        return eigen.lowest_eigenpairs, name
+    return None, name
+
+
 def solve(size, mat: dict, packing: str, d: float, rotation: str, faces, n_modes: int,
-          parallel=True) -> dict:
+          parallel=True, solver: str = "auto") -> dict:
     """Modal summary of the bar (JSON-ready): frequencies, labels, keys, sizes, wall times."""
     from fem.modal import mode_keys
 
@@ -83,6 +100,7 @@ def solve(size, mat: dict, packing: str, d: float, rotation: str, faces, n_modes
     from mca.modal import eigenmodes
 
     check_size(size, packing, d, rotation)
+    solve_pencil, solver = eigen_solver(solver)
     wall = {}
     t0 = time.perf_counter()
     system, fixed, effective = build(size, mat, packing, d, rotation, faces, parallel)
@@ -90,7 +108,7 @@ def solve(size, mat: dict, packing: str, d: float, rotation: str, faces, n_modes
     t0 = time.perf_counter()
     model = linearize(system, fixed=fixed)
     wall["assemble"] = time.perf_counter() - t0
-    modes = eigenmodes(model, n_modes, free_body=not len(fixed))
+    modes = eigenmodes(model, n_modes, free_body=not len(fixed), solver=solve_pencil)
     wall["solve"] = modes.wall_s["factorise+solve"]
     t0 = time.perf_counter()
     freqs = [float(f) for f in modes.frequencies_hz]
@@ -103,7 +121,7 @@ def solve(size, mat: dict, packing: str, d: float, rotation: str, faces, n_modes
             "relative_errors": [float(r) for r in modes.residuals], "shares": shares,
             "automata": system.n, "fixed_automata": int(len(fixed)), "dofs": model.ndof,
             "nonzeros": int(model.K.nnz), "effective_size": [float(v) for v in effective],
-            "mass_ratio": mass_ratio, "stiffness_asymmetry": model.asymmetry,
+            "mass_ratio": mass_ratio, "stiffness_asymmetry": model.asymmetry, "solver": solver,
             "physics": system.physics().as_dict(), "wall_s": wall}
 
 

@@ -41,6 +41,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.sparse as sp
 
 from .errors import InputError, NumericalError
 from .kernels import kinds as KC
@@ -125,18 +126,15 @@ def _cross_blocks(v: np.ndarray) -> np.ndarray:
 
 def _block_matrix(rows, cols, blocks, shape):
     """Sparse matrix from 3×3 blocks placed at scalar offsets (rows[k], cols[k])."""
-    import scipy.sparse as sp
-
     a = np.arange(3)
-    r = (rows[:, None, None] + a[None, :, None]) + 0 * a[None, None, :]
-    c = (cols[:, None, None] + a[None, None, :]) + 0 * a[None, :, None]
+    shape3 = (len(rows), 3, 3)
+    r = np.broadcast_to(rows[:, None, None] + a[None, :, None], shape3)   # block row + i
+    c = np.broadcast_to(cols[:, None, None] + a[None, None, :], shape3)   # block column + j
     return sp.csr_matrix((blocks.ravel(), (r.ravel(), c.ravel())), shape=shape)
 
 
-def _central(system, p, d, r, n, nd, ndof):
+def _central(system, p, n, nd, ndof):
     """K of the central many-body law, (ndof, ndof) CSR."""
-    import scipy.sparse as sp
-
     npairs, na = system.n_pairs, system.n
     pi, pj = system.pair_i.astype(np.int64), system.pair_j.astype(np.int64)
     kt, kind = system.ktab, system.kind
@@ -164,11 +162,9 @@ def _central(system, p, d, r, n, nd, ndof):
     return -(Gop.T @ sp.diags(p["S"]) @ dsig)                          # f = Gᵀ S σ
 
 
-def _slip_map(system, p, r, n, nd, ndof, rotation):
+def _slip_map(system, p, r, n, nd, ndof):
     """(3 npairs, ndof) CSR: the slip s_p of the contact points, and (ndof, 3 npairs) CSR:
     the generalised forces of a unit tangential force S·τ_p (force and torques)."""
-    import scipy.sparse as sp
-
     npairs = system.n_pairs
     pi, pj = system.pair_i.astype(np.int64), system.pair_j.astype(np.int64)
     P = np.eye(3)[None] - n[:, :, None] * n[:, None, :]
@@ -194,17 +190,15 @@ def _slip_map(system, p, r, n, nd, ndof, rotation):
     return T, F
 
 
-def _shear(system, p, r, n, nd, ndof, rotation):
-    import scipy.sparse as sp
-
-    T, F = _slip_map(system, p, r, n, nd, ndof, rotation)
+def _shear(system, p, r, n, nd, ndof):
+    """K of the shear law of linked pairs, (ndof, ndof) CSR."""
+    T, F = _slip_map(system, p, r, n, nd, ndof)
     tau = sp.diags(np.repeat(-p["gsum"] * p["S"], 3)) @ T       # S τ = −S (G_a + G_b) s
     return -(F @ tau)
 
 
 def _bending(system, p, ndof):
-    import scipy.sparse as sp
-
+    """K of the bending/torsion resistance (explicit rotation), (ndof, ndof) CSR."""
     npairs = system.n_pairs
     pi, pj = system.pair_i.astype(np.int64), system.pair_j.astype(np.int64)
     prow = 3 * np.arange(npairs)
@@ -220,8 +214,6 @@ def averaged_spin_map(system):
     """(3n, 3n) CSR L with θ = L u: the least-squares spin of each neighbourhood,
     θ_i = I_g⁻¹ Σ_j r_ij × (u_j − u_i), I_g = Σ_j (r² 1 − r rᵀ) + 10⁻⁹ Σ r² 1 (the step's
     regularisation, kernels/step.py pass 1), at the reference."""
-    import scipy.sparse as sp
-
     d, _, _ = _reference_bonds(system)
     n = system.n
     pi, pj = system.pair_i.astype(np.int64), system.pair_j.astype(np.int64)
@@ -252,18 +244,16 @@ def _check_supported(system):
 def full_stiffness(system):
     """(K (ndof_all, ndof_all) CSR, mass (ndof_all,), dofs per automaton) on every DOF,
     nothing removed; DOF ``nd*i + c``."""
-    import scipy.sparse as sp
-
     cfg = _check_supported(system)
     mode = cfg.rotation
     nd6 = 6 if mode != "none" else 3          # averaged: assembled on 6, reduced below
     n = system.n
     ndof = nd6 * n
-    d, r, nvec = _reference_bonds(system)
+    _, r, nvec = _reference_bonds(system)
     p = _pair_constants(system)
-    K = _central(system, p, d, r, nvec, nd6, ndof)
+    K = _central(system, p, nvec, nd6, ndof)
     if cfg.shear:
-        K = K + _shear(system, p, r, nvec, nd6, ndof, mode)
+        K = K + _shear(system, p, r, nvec, nd6, ndof)
     if cfg.bending:
         K = K + _bending(system, p, ndof)
     m = system.ktab[system.kind, KC.MASS]

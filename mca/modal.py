@@ -1,7 +1,8 @@
 """Eigenfrequencies of the linearised lattice: K φ = ω² M φ by shift-and-invert Lanczos.
 
-scipy.sparse.linalg.eigsh with a sparse LU of K − σM (SuperLU, symmetric mode with the
-minimum-degree ordering of Kᵀ + K, which keeps the fill of a lattice bar small). σ = 0
+scipy.sparse.linalg.eigsh with a sparse LU of K − σM (SuperLU on the reverse Cuthill–McKee
+order: a lattice bar factorises as a band); another solver of the same pencil can be
+passed in (hybrid/ passes fem.eigen's SLEPc + MUMPS Cholesky when it is there). σ = 0
 when DOF are removed (a clamped face makes K definite); for a free body σ is slightly
 negative so that the rigid modes (ω = 0) are found without factorising a singular matrix.
 """
@@ -59,7 +60,8 @@ def _operator_inverse(A):
     return LinearOperator(A.shape, matvec=solve, dtype=float), lu
 
 
-def eigenmodes(model, n_modes: int, free_body: bool | None = None, tol: float = 1e-10) -> Modes:
+def eigenmodes(model, n_modes: int, free_body: bool | None = None, tol: float = 1e-10,
+               solver=None) -> Modes:
     """The ``n_modes`` lowest modes of a :class:`mca.linear.LinearModel`.
 
     Args:
@@ -68,13 +70,15 @@ def eigenmodes(model, n_modes: int, free_body: bool | None = None, tol: float = 
         free_body: True if nothing is fixed (rigid modes expected; a negative shift);
             default: True when the model kept every DOF of the system.
         tol: Lanczos relative tolerance.
+        solver: None (scipy, here) or a callable ``(K, M_diag, k, shift, tol) -> (λ (k,),
+            X (ndof, k))`` solving the same pencil (e.g. fem.eigen.lowest_eigenpairs, which
+            hybrid/ may pass: mca/ imports no PETSc).
 
     Raises:
         InputError: n_modes out of range. NumericalError: K − σM singular (a mechanism: a
         free body with σ = 0, or a part connected by nothing) or no convergence.
     """
     import scipy.sparse as sp
-    from scipy.sparse.linalg import ArpackNoConvergence, eigsh
 
     k = int(n_modes)
     if not 1 <= k < model.ndof:
@@ -86,17 +90,10 @@ def eigenmodes(model, n_modes: int, free_body: bool | None = None, tol: float = 
     if free_body:
         shift = -1e-8 * float(abs(model.K).sum(axis=1).max()) / float(model.M.max())
     t0 = time.perf_counter()
-    try:
-        op, _ = _operator_inverse((model.K - shift * M).tocsc())
-    except RuntimeError as exc:         # SuperLU: "Factor is exactly singular"
-        raise NumericalError(f"modal: K − σM is singular at σ = {shift:g} ({exc}); likely cause: "
-                             "a free body without --fixed faces, or automata bonded to nothing") from None
-    v0 = np.random.default_rng(0).standard_normal(model.ndof)   # reproducible start
-    try:
-        lam, vec = eigsh(model.K, k=k, M=M, sigma=shift, which="LM", OPinv=op, tol=tol, v0=v0)
-    except ArpackNoConvergence as exc:
-        raise NumericalError(f"modal: ARPACK did not converge ({len(exc.eigenvalues)} of {k} "
-                             "modes); try fewer modes") from None
+    if solver is not None:
+        lam, vec = solver(model.K, model.M, k, shift, tol)
+    else:
+        lam, vec = _scipy_pairs(model, M, k, shift, tol)
     wall = time.perf_counter() - t0
     order = np.argsort(lam)
     lam, vec = lam[order], vec[:, order]
@@ -107,3 +104,20 @@ def eigenmodes(model, n_modes: int, free_body: bool | None = None, tol: float = 
     freqs = np.sqrt(np.maximum(lam, 0.0)) / (2.0 * math.pi)
     return Modes(frequencies_hz=freqs, omega2=lam, vectors=vec, residuals=res, shift=shift,
                  wall_s={"factorise+solve": wall})
+
+
+def _scipy_pairs(model, M, k: int, shift: float, tol: float):
+    """(λ, X) by ARPACK shift-and-invert with the SuperLU factorisation of K − σM."""
+    from scipy.sparse.linalg import ArpackNoConvergence, eigsh
+
+    try:
+        op, _ = _operator_inverse((model.K - shift * M).tocsc())
+    except RuntimeError as exc:         # SuperLU: "Factor is exactly singular"
+        raise NumericalError(f"modal: K − σM is singular at σ = {shift:g} ({exc}); likely cause: "
+                             "a free body without --fixed faces, or automata bonded to nothing") from None
+    v0 = np.random.default_rng(0).standard_normal(model.ndof)   # reproducible start
+    try:
+        return eigsh(model.K, k=k, M=M, sigma=shift, which="LM", OPinv=op, tol=tol, v0=v0)
+    except ArpackNoConvergence as exc:
+        raise NumericalError(f"modal: ARPACK did not converge ({len(exc.eigenvalues)} of {k} "
+                             "modes); try fewer modes") from None

@@ -1,4 +1,4 @@
-"""``hybrid modal --model fem``: eigenfrequencies (Hz), mode labels and shapes of an elastic body.
+"""``hybrid modal``: eigenfrequencies (Hz), mode labels and shapes of an elastic body (FEM or automata).
 
 Example (steel cantilever, P2, about 3 s)::
 
@@ -8,7 +8,7 @@ Example (steel cantilever, P2, about 3 s)::
 The same bar as a lattice of movable cellular automata (the lattice linearised about its
 reference state, mca.linear; scipy shift-and-invert, mca.modal; about 2 s)::
 
-    hybrid modal --model mca --packing fcc --d 0.02 --rotation explicit --shape box \
+    hybrid modal --model mca --packing fcc --d 0.02 --rotation explicit --shape box \\
         --size 1,0.1,0.1 --material E=210e9,nu=0.3,rho=7800 --fixed x-min --modes 6 --json
 
 (``--mesh-size`` and ``--degree`` are the FEM's; the box is filled with whole layers of
@@ -37,6 +37,8 @@ def register(sub) -> None:
     p.add_argument("--d", type=float, metavar="D", help="mca: automaton size (m), required")
     p.add_argument("--rotation", choices=["explicit", "averaged", "none"], default="explicit",
                    help="mca: rotation mode (explicit: 6 DOF per automaton; none, averaged: 3)")
+    p.add_argument("--solver", choices=["auto", "scipy", "slepc"], default="auto",
+                   help="mca: eigensolver (auto: SLEPc + MUMPS when installed, else scipy)")
     p.add_argument("--dynamic", type=float, metavar="SECONDS",
                    help="mca: also the dynamic route: free vibration after an impulse for this "
                         "simulated time, first bending/axial/torsion frequencies from its FFT "
@@ -116,7 +118,8 @@ def solve_mca(args) -> dict:
         raise cli.InputError(f"size: box sides must be positive, got {args.size}")
     if args.dynamic is not None and not args.dynamic > 0:
         raise cli.InputError(f"dynamic: the simulated time must be positive, got {args.dynamic:g}")
-    res = mca_modal.solve(size, mat, args.packing, args.d, args.rotation, fixed, args.modes)
+    res = mca_modal.solve(size, mat, args.packing, args.d, args.rotation, fixed, args.modes,
+                          solver=args.solver)
     summary = {"model": "mca", "shape": "box", "size": args.size, "material": mat, "fixed": fixed,
                "packing": args.packing, "d": args.d, "rotation": args.rotation, **res}
     add_analytic(summary, args, mat, fixed)
@@ -173,7 +176,7 @@ def _print_table(s: dict) -> None:
     if s["model"] == "mca":
         print(f"modal: {s['shape']} {s['size']}, MCA {s['packing']} d={s['d']:g} m, rotation "
               f"{s['rotation']}, {s['automata']} automata, {s['dofs']} dofs, "
-              f"{s['wall_s']['total']:.2f} s (solve {s['wall_s']['solve']:.2f} s)")
+              f"{s['wall_s']['total']:.2f} s (solve {s['wall_s']['solve']:.2f} s, {s['solver']})")
     else:
         h = f"h={s['mesh_size']:g} m" if s["mesh_size"] is not None else "user mesh"
         print(f"modal: {s['shape']} {s['size']}, P{s['degree']}, {h}, "

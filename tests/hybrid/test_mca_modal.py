@@ -105,3 +105,67 @@ def test_dynamic_route_agrees_with_the_modal_one_slow(packing, rotation, size, d
               f"interpolated {dev:+.4f} bins")
         assert abs(p["bin_hz"] - first[fam]) <= p["resolution_hz"], fam
         assert abs(dev) <= 0.06, fam
+
+
+FAMILIES = ("bending#1", "torsion#1", "axial#1")
+_FEM_P2 = {}
+
+
+def _fem_p2(capsys):
+    """First bending, torsion and axial frequencies of the steel cantilever 1 × 0.1 × 0.1 m,
+    FEM P2 at h = 0.025 m (0.05 % from h = 0.0125 m; 0.5 % above the beam formulas)."""
+    pytest.importorskip("dolfinx")
+    if not _FEM_P2:
+        code, out, _ = _run(capsys, ["modal", "--model", "fem", "--mesh-size", "0.025",
+                                     "--degree", "2", "--modes", "8", "--json"])
+        assert code == 0
+        s = json.loads(out)
+        _FEM_P2.update({k: f for f, k in zip(s["frequencies_hz"], s["keys"]) if k in FAMILIES})
+    return _FEM_P2
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("packing, sizes, bound", [
+    # measured at d = 0.01 against FEM P2 (h = 0.025 m): +0.77, +0.68, +0.39 %
+    ("sc", (0.02, 0.1 / 7, 0.01), {"bending#1": 0.023, "torsion#1": 0.021, "axial#1": 0.012}),
+    # whole FCC layers across the section (d = √2·0.1/n, n = 6, 8, 10), then d = 0.01 (14
+    # layers, section 0.099 m): measured at d = 0.01 −8.18, −6.44, −3.74 % (the acceptance
+    # bound is the tighter one here)
+    ("fcc", (np.sqrt(2) * 0.1 / 6, np.sqrt(2) * 0.1 / 8, np.sqrt(2) * 0.1 / 10, 0.01),
+     {"bending#1": 0.10, "torsion#1": 0.10, "axial#1": 0.10}),
+])
+def test_cantilever_mca_within_10_percent_of_fem_at_l_over_10_and_converging(capsys, packing,
+                                                                             sizes, bound):
+    """Acceptance of the MCA eigenfrequencies (explicit rotation): first bending, torsion and
+    axial within 10 % of FEM P2 at d = l/10 (l = 0.1 m, the section), the difference
+    shrinking with every refinement, observed order printed (measured: SC 1.05, 1.37, 1.04
+    over d = 0.02 … 0.01; FCC 0.91, 0.97, 1.10 over d = 0.024 … 0.010 — the FCC lattice's bar
+    is softer by a surface layer whose share of the section falls as d). About 6 min."""
+    from hybrid import mca_modal
+
+    fem = _fem_p2(capsys)
+    errors = []
+    for d in sizes:
+        s = mca_modal.solve((1.0, 0.1, 0.1), STEEL, packing, d, "explicit", ["x-min"], 10)
+        f = {k: v for v, k in zip(s["frequencies_hz"], s["keys"]) if k in FAMILIES}
+        errors.append({k: f[k] / fem[k] - 1.0 for k in FAMILIES})
+        print(f"{packing} d={d:.5f}: " + ", ".join(f"{k} {100 * errors[-1][k]:+.2f} %" for k in FAMILIES)
+              + f" ({s['dofs']} DOF, {s['wall_s']['total']:.1f} s)")
+    for k in FAMILIES:
+        mags = [abs(e[k]) for e in errors]
+        order = np.polyfit(np.log(sizes), np.log(mags), 1)[0]
+        print(f"{packing} {k}: observed order {order:.2f}")
+        assert all(a > b for a, b in zip(mags, mags[1:])), f"{k} not converging: {mags}"
+        assert abs(errors[-1][k]) < bound[k], f"{k} at d = {sizes[-1]}: {errors[-1][k]:+.4f}"
+
+
+def test_scipy_and_slepc_solve_the_same_pencil():
+    """mca.modal's SuperLU + ARPACK against fem.eigen's MUMPS + Krylov–Schur on the FCC bar
+    (d = l/3, explicit rotation): the same frequencies to the solvers' tolerance 1e-10
+    (measured 1.3e-11)."""
+    pytest.importorskip("slepc4py")
+    from hybrid import mca_modal
+
+    f = [mca_modal.solve((1.0, 0.1, 0.1), STEEL, "fcc", 0.1 / 3, "explicit", ["x-min"], 8,
+                         solver=name)["frequencies_hz"] for name in ("scipy", "slepc")]
+    assert f[0] == pytest.approx(f[1], rel=4e-11)
