@@ -48,6 +48,9 @@ from hybrid.analysis.record import check_record
 from hybrid.analysis.spectrum import interpolate_peak, rfft, spectrum
 from mca.errors import InputError, NumericalError
 
+#: fewest residual degrees of freedom 2K − m of a fit (for its noise estimate s²)
+MIN_DOF = 3
+
 
 @dataclass(frozen=True)
 class HarmonicFit:
@@ -147,7 +150,7 @@ def fit_harmonics(t, y, f_guess: float, *, harmonics: int = 3, trend_order: int 
     duration = n * dt
     _check_options(f_guess, harmonics, trend_order, search, duration, dt)
     f0 = _start(t, y, f_guess, search)
-    k = _band_bins(band_hz, f0, harmonics, duration, n)
+    k = _band_bins(band_hz, f0, harmonics, trend_order, duration, n)
     problem = _BandProblem(y, k, harmonics, trend_order)
     nu_scan = problem.scan(f0 * duration)
     theta = problem.solve(nu_scan)
@@ -281,7 +284,9 @@ def _start(t, y, f_guess: float, search: float) -> float:
     return interpolate_peak(spec, int(inside[np.argmax(a[inside])]))[0]
 
 
-def _band_bins(band_hz, f0: float, harmonics: int, duration: float, n: int) -> np.ndarray:
+def _band_bins(band_hz, f0: float, harmonics: int, trend_order: int, duration: float,
+               n: int) -> np.ndarray:
+    """The DFT bins of the fit band; at least ``MIN_DOF`` residual degrees of freedom."""
     if band_hz is None:
         lo, hi = 0.5 * f0 * duration, (harmonics + 0.5) * f0 * duration
     else:
@@ -294,10 +299,12 @@ def _band_bins(band_hz, f0: float, harmonics: int, duration: float, n: int) -> n
             raise InputError(f"band_hz: ({lo / duration:.6g}, {hi / duration:.6g}) Hz must "
                              f"satisfy 0 < f_lo < f_hi <= Nyquist {0.5 * n / duration:.6g} Hz")
     k = np.arange(max(1, math.ceil(lo)), min(math.floor(hi), (n - 1) // 2) + 1)
-    if k.size < 2 * harmonics + 2:
-        raise InputError(f"band_hz: the fit band holds {k.size} DFT frequencies, fewer than "
-                         f"{2 * harmonics + 2} (record too short for the band, or band too "
-                         "narrow)")
+    needed = (1 + 2 * harmonics + trend_order + MIN_DOF + 1) // 2
+    if k.size < needed:
+        key = "band_hz" if band_hz is not None else "harmonics"
+        raise InputError(f"{key}: the fit band holds {k.size} DFT frequencies, fewer than the "
+                         f"{needed} that {harmonics} harmonics and a trend of order "
+                         f"{trend_order} need (a record of {f0 * duration:.3g} periods)")
     return k
 
 

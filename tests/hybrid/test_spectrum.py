@@ -303,6 +303,9 @@ def _record(n=64):
     (lambda: estimate_period(*_record(), speed=0.0, period_guess=1.0), "speed"),
     (lambda: estimate_fundamental(*_record(), f_guess=1e6), "f_guess"),  # 0.06 periods
     (lambda: estimate_fundamental(*_record(), f_guess=2e8, harmonics=3), "harmonics"),
+    # 2.25 periods: the band (f/2, 3f/2) holds 2 DFT frequencies (4 values), 5 parameters
+    (lambda: estimate_fundamental(*_record(), f_guess=4.5e7, harmonics=1), "harmonics"),
+    (lambda: fit_harmonics(*_record(), f_guess=4.5e7, band_hz=(1e7, 1e9)), "band_hz"),
 ])
 def test_bad_input_is_refused_naming_the_argument(call, key):
     with pytest.raises(InputError) as info:
