@@ -19,6 +19,7 @@ COMMANDS = {
     "bench": ("hybrid.commands.bench", "benchmarks that print figures (speed, cost)"),
     "modal": ("hybrid.commands.modal", "modal analysis (eigenfrequencies and mode shapes)"),
     "converge": ("hybrid.commands.converge", "mesh-convergence sweep of a quantity of interest"),
+    "scene": ("hybrid.commands.scene", "list, check or show scenes"),
 }
 
 

@@ -497,14 +497,15 @@ class System:
         run one step per compiled call (the record needs each step's forces)."""
         self._monitors[str(name)] = (np.asarray(indices, np.int64), [])
 
-    def reaction_log(self, name: str) -> np.ndarray:
+    def reaction_log(self, name: str, start: int = 0) -> np.ndarray:
         """(k, 4) [t_n (s), R_x, R_y, R_z (N)] recorded by the monitor ``name``: one row per
-        step, the reaction in the force F(x^n) that step n→n+1 used."""
+        step, the reaction in the force F(x^n) that step n→n+1 used; rows from ``start``
+        on (a recorder that books the log as it grows reads only the new rows)."""
         if name not in self._monitors:
             raise InputError(f"reaction_log: no monitor named {name!r} "
                              f"(have: {', '.join(self._monitors) or 'none'})")
         rows = self._monitors[name][1]
-        return np.array(rows, float).reshape(-1, 4)
+        return np.array(rows[start:], float).reshape(-1, 4)
 
     def _record_monitors(self, t: float) -> None:
         for idx, rows in self._monitors.values():

@@ -1,0 +1,200 @@
+"""From a validated scene to the objects a run advances: the MCA system, its face sets,
+drives and loads.
+
+Geometry convention (stated once): a box body's shape is its *physical* extent. Its
+automata are spheres of diameter d that fill it, so their centres lie at least d/2 inside
+every face: the lattice is filled in ``[lo + d/2, hi − d/2]`` with a lattice point at
+``lo + d/2``. Other shapes (cone, cylinder, sphere) hold the centres of their automata,
+with a lattice point at the cone's apex, the cylinder's base centre, the sphere's centre. A coating box that starts where its
+substrate box ends is then bonded to it at the centre distance d across the interface,
+and a box of n·d holds n layers of SC automata.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from hybrid.scenes.reader import SceneError
+from hybrid.scenes.schema import Scene
+
+_AXIS = {"x": 0, "y": 1, "z": 2}
+_OUTWARD = {"x-min": "-x", "x-max": "+x", "y-min": "-y", "y-max": "+y", "z-min": "-z",
+            "z-max": "+z", "bottom": "-z", "top": "+z"}
+
+
+@dataclass
+class Built:
+    """The built scene: the system and the named sets the run needs."""
+
+    system: object
+    body_index: dict                       # body name -> index in system.bodies
+    faces: dict = field(default_factory=dict)   # boundary name -> (k,) int indices
+    drives: list = field(default_factory=list)  # (BoundarySpec, indices) of velocity drives
+    probes: dict = field(default_factory=dict)  # record name -> automaton index
+    wall_s: float = 0.0
+    warnings: list = field(default_factory=list)
+
+
+def _lattice_region(shape, d: float):
+    """The region the centres of a body's automata fill (the shape shrunk by d/2) and the
+    lattice origin; a tolerance of 1e-6 d keeps the layer on a shrunk face."""
+    from mca.shapes import Box
+    a, eps = 0.5 * d, 1e-6 * d
+    if isinstance(shape, Box):
+        lo = np.asarray(shape.lo) + a - eps
+        hi = np.asarray(shape.hi) - a + eps
+        return Box(tuple(lo), tuple(hi)), tuple(np.asarray(shape.lo) + a)
+    return shape, _anchor(shape)
+
+
+def _anchor(shape):
+    """A lattice point of a non-box shape: a cone's apex (its tip automaton then sits on
+    the axis), a sphere's centre, a cylinder's base centre."""
+    from mca.shapes import Cone, Cylinder, Sphere
+    if isinstance(shape, Cylinder):
+        return tuple(shape.base_center)
+    if isinstance(shape, Cone):
+        return tuple(np.asarray(shape.base_center) + shape.height * np.asarray(shape.axis))
+    if isinstance(shape, Sphere):
+        return tuple(shape.center)
+    return None
+
+
+def _body(scene: Scene, spec):
+    from mca.shapes import Difference
+    from mca.system import Body
+    if spec.model != "mca":
+        raise SceneError(scene.source, f"bodies.{spec.name}.model",
+                         f"model {spec.model!r} is not available in scene runs yet: only 'mca' "
+                         "bodies are built (the coupled overlap runs through `hybrid lab patch` "
+                         "and `hybrid lab wave-transmission`)")
+    shape = spec.shape.shape()
+    region, origin = _lattice_region(shape, spec.d)
+    if spec.pores:
+        region = Difference(region, *(p.region() for p in spec.pores))
+    material = scene.materials[spec.material].material()
+    return Body(spec.name, region, material, spec.packing, spec.d, velocity=spec.velocity,
+                group=spec.group, origin=origin)
+
+
+def build(scene: Scene) -> Built:
+    """Build the system of ``scene`` with its boundaries (drives at rest: the run phase sets
+    their velocities) and probes; SceneError naming the key for what only the lattice shows
+    (an empty body, a pore that removes nothing, a step above the stable one)."""
+    from mca.system import System
+    t0 = time.perf_counter()
+    fx = scene.effects
+    bodies = [_body(scene, b) for b in scene.bodies]
+    system = System(bodies, rotation=fx.rotation, shear=fx.shear, bending=fx.bending,
+                    contact=fx.contact, parallel=fx.parallel)
+    index = {b.name: i for i, b in enumerate(scene.bodies)}
+    built = Built(system, index)
+    for i, spec in enumerate(scene.bodies):
+        if not np.any(system.body_of == i):
+            raise SceneError(scene.source, f"bodies.{spec.name}.shape",
+                             f"no automaton of size {spec.d:g} m fits in the shape")
+        _check_pores(scene, spec, system, i, built)
+    for spec in scene.bodies:
+        if spec.place is not None:
+            _place(system, index[spec.name], index[spec.place.on], spec.place.gap)
+    _boundaries(scene, built)
+    _probes(scene, built)
+    _time_step(scene, system)
+    built.wall_s = time.perf_counter() - t0
+    return built
+
+
+def _check_pores(scene, spec, system, i, built) -> None:
+    """Each pore (every copy) must remove at least one automaton of its body."""
+    if not spec.pores:
+        return
+    from mca.lattice import fill
+    from mca.packings import get_packing
+    shape = spec.shape.shape()
+    region, origin = _lattice_region(shape, spec.d)
+    full = fill(region, get_packing(spec.packing), spec.d, origin=origin)
+    for k, pore in enumerate(spec.pores):
+        removed = int(np.count_nonzero(pore.region().contains(full)))
+        if removed == 0:
+            raise SceneError(scene.source, f"bodies.{spec.name}.pores[{k}]",
+                             "the pore removes no automaton (it lies between lattice points)")
+
+
+def _place(system, upper: int, lower: int, gap: float) -> None:
+    """Move body ``upper`` rigidly along z so that its nearest pair with body ``lower`` is
+    ``gap``·(a_i + a_j) apart (before the first step)."""
+    from scipy.spatial import cKDTree
+
+    from mca.kernels import kinds as KC
+    pos = system.positions
+    up, low = system.body_of == upper, system.body_of == lower
+    a = system.ktab[system.kind, KC.A]
+    target = gap * (a[up].max() + a[low].max())
+    tree = cKDTree(pos[low])
+    for _ in range(30):
+        r, j = tree.query(pos[up])
+        k = int(np.argmin(r))
+        rel = pos[up][k] - pos[low][j[k]]
+        if abs(r[k] - target) <= 1e-9 * target:
+            break
+        lateral2 = max(r[k] ** 2 - rel[2] ** 2, 0.0)
+        dz = np.sqrt(max(target ** 2 - lateral2, 0.0)) - rel[2]
+        pos[up, 2] += dz
+    system.reference_positions[:] = pos
+
+
+def _boundaries(scene, built: Built) -> None:
+    from mca.kernels import kinds as KC
+    from mca.selection import select_face
+    system = built.system
+    pos = system.positions
+    d = 2.0 * system.ktab[system.kind, KC.A]
+    for b in scene.boundaries:
+        among = system.body_of == built.body_index[b.body]
+        idx = select_face(pos, b.face, d, among=among).astype(np.int64)
+        if len(idx) == 0:
+            raise SceneError(scene.source, f"boundaries.{b.name}.face",
+                             f"no automaton of body {b.body!r} on face {b.face!r}")
+        built.faces[b.name] = idx
+        comps = tuple(_AXIS[c] for c in b.components)
+        if b.type in ("fixed", "roller"):
+            system.prescribe_velocity(idx, (0.0, 0.0, 0.0), components=comps)
+        elif b.type == "velocity":
+            system.prescribe_velocity(idx, (0.0, 0.0, 0.0), components=comps)
+            built.drives.append((b, idx))
+        elif b.type == "pressure":
+            system.apply_pressure(idx, b.pressure, _OUTWARD[b.face])
+
+
+def _probes(scene, built: Built) -> None:
+    pos = built.system.positions
+    for r in scene.records:
+        if r.type != "probe":
+            continue
+        among = np.flatnonzero(built.system.body_of == built.body_index[r.body])
+        k = among[np.argmin(np.linalg.norm(pos[among] - np.asarray(r.point), axis=1))]
+        built.probes[r.name] = int(k)
+
+
+def _time_step(scene, system) -> None:
+    stable = system.stable_dt()
+    dt = scene.info.dt
+    if dt is not None and dt > stable:
+        raise SceneError(scene.source, "scene.dt", f"{dt:g} s is above the stable step "
+                                                   f"{stable:g} s of this lattice")
+    system.set_dt(dt if dt is not None else scene.info.dt_factor * stable)
+
+
+def drive_velocity(spec, t: float) -> np.ndarray:
+    """(3,) prescribed velocity (m/s) of a velocity boundary at time ``t`` (s) of the run:
+    constant, or the sine dome ``amplitude·sin(π t / duration)`` (0 after it) along the
+    direction of ``velocity``."""
+    v = np.asarray(spec.velocity, float)
+    if spec.pulse is None:
+        return v
+    norm = np.linalg.norm(v)
+    direction = v / norm if norm > 0 else np.array([0.0, 0.0, -1.0])
+    p = spec.pulse
+    return direction * (p.amplitude * np.sin(np.pi * t / p.duration) if 0 <= t < p.duration else 0.0)
