@@ -1,12 +1,6 @@
 """Analysis of records: amplitude spectra, peaks above a noise floor, expected lines, and the
-fundamental (pore period) of a periodic signal to a fraction of the FFT bin.
+fundamental (pore period) of a periodic signal below the FFT bin, with PNG plots.
 
-Pure numpy/scipy/pyfftw; plots (matplotlib, Agg) in ``hybrid.analysis.plots``.
+Use it through one namespace, ``from hybrid.analysis import spectrum as sp`` (see
+hybrid.analysis.spectrum). Pure numpy/scipy/pyfftw; matplotlib (Agg) only for the plots.
 """
-from hybrid.analysis.peaks import find_peaks, match_lines, noise_floor
-from hybrid.analysis.period import (HarmonicFit, estimate_fundamental, estimate_period,
-                                    fit_harmonics)
-from hybrid.analysis.spectrum import Spectrum, spectrum
-
-__all__ = ["Spectrum", "spectrum", "find_peaks", "match_lines", "noise_floor",
-           "HarmonicFit", "fit_harmonics", "estimate_fundamental", "estimate_period"]

@@ -23,7 +23,7 @@ Limits: an unresolved pair of lines can show as one peak up to a bin away from b
 a side lobe kept as a second peak; with a floor below ~1e-4 of the lines (near noise-free
 records), the low-frequency lobes of the line that detrending removed show up near 0 Hz.
 
-Interpolation (``spectrum.interpolate_peak``). The frequency of a peak is the vertex of
+Interpolation (``fourier.interpolate_peak``). The frequency of a peak is the vertex of
 the parabola through the logarithms of the three spectrum values around the local maximum
 (Gaussian interpolation), its amplitude the maximum's value corrected by the window's
 kernel at the distance between the two.
@@ -35,7 +35,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from hybrid.analysis.spectrum import (KERNEL_PAD, KERNEL_SAMPLES, Spectrum, interpolate_peak,
+from hybrid.analysis.fourier import (KERNEL_PAD, KERNEL_SAMPLES, Spectrum, interpolate_peak,
                                       window_kernel)
 from mca.errors import InputError
 
@@ -53,7 +53,7 @@ def find_peaks(spec: Spectrum, *, floor_factor: float = 5.0,
     """The peaks of a spectrum above ``floor_factor`` times its noise floor.
 
     Args:
-        spec: the spectrum (``spectrum.spectrum``).
+        spec: the spectrum (``spectrum``).
         floor_factor: a peak must exceed this multiple of the noise floor (> 0).
         max_peaks: keep at most this many peaks, the strongest (integer ≥ 1).
 

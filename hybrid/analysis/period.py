@@ -44,8 +44,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hybrid.analysis.fourier import interpolate_peak, rfft, spectrum
 from hybrid.analysis.record import check_record
-from hybrid.analysis.spectrum import interpolate_peak, rfft, spectrum
 from mca.errors import InputError, NumericalError
 
 #: fewest residual degrees of freedom 2K − m of a fit (for its noise estimate s²)

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hybrid.analysis.spectrum import Spectrum
+from hybrid.analysis.fourier import Spectrum
 from mca.errors import InputError
 
 _FREQUENCY_UNITS = ((1e12, "THz"), (1e9, "GHz"), (1e6, "MHz"), (1e3, "kHz"), (1.0, "Hz"))

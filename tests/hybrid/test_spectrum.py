@@ -10,11 +10,11 @@ largest deviation measured over 100 seeds (values in the comments; the tests run
 import numpy as np
 import pytest
 
-from hybrid.analysis import (estimate_fundamental, estimate_period, find_peaks, fit_harmonics,
-                             match_lines, spectrum)
+from hybrid.analysis.fourier import rfft
 from hybrid.analysis.period import _BandProblem
-from hybrid.analysis.plots import plot_series, plot_spectrum
-from hybrid.analysis.spectrum import WINDOWS, rfft
+from hybrid.analysis.spectrum import (WINDOWS, estimate_fundamental, estimate_period,
+                                      find_peaks, fit_harmonics, match_lines, plot_series,
+                                      plot_spectrum, spectrum)
 from mca.errors import InputError
 
 # lines of different amplitudes over 5 decades of SNR, each moved off its nominal frequency
@@ -51,6 +51,29 @@ def pulse_train(periods, seed, *, samples_per_period=250, noise=0.3):
 
 
 # ---------------------------------------------------------------- spectrum
+
+
+def test_scene_report_analyses_a_friction_record_through_this_namespace():
+    # hybrid.scenes.report.analyse calls sp.spectrum, find_peaks, match_lines, estimate_period
+    from types import SimpleNamespace
+
+    from hybrid.scenes.report import analyse
+    t, y = pulse_train(8, 5)
+    record = np.column_stack([t, y, np.zeros_like(y), np.ones_like(y)])  # t, F_x, F_y, F_z
+    lines = (SimpleNamespace(name="V/d", frequency_hz=10 * F_PORE),
+             SimpleNamespace(name="V/P", frequency_hz=F_PORE))
+    spec = SimpleNamespace(record="friction", component="x", skip=0.0, window="hann",
+                           detrend="linear", pad=8, band=None, expected=lines, harmonics=3,
+                           period_line="V/P", period_speed=V)
+    entry, spectrum_, peaks = analyse(spec, record)
+    matched = {(r["name"], r["harmonic"]): r for r in entry["expected_lines"]}
+    for key in (("V/d", 1), ("V/P", 1), ("V/P", 2), ("V/P", 3)):
+        # as for the lines above (6/snr); measured 0.006, 0.013, −0.010, −0.082 (snr ≈ 9)
+        assert abs(matched[key]["offset_bins"]) < 6 / matched[key]["snr"], matched[key]
+    assert matched["V/d", 2]["frequency_hz"] is None  # no line at 20 V/P
+    # H = 3 here; measured error 3.8e-4, σ 1.07e-3 (bounds of the 8-period test below)
+    assert abs(entry["pore_period_estimate_m"] / PERIOD - 1) < 8e-3
+    assert 3e-4 * PERIOD < entry["pore_period_uncertainty_m"] < 2.5e-3 * PERIOD
 
 
 @pytest.mark.parametrize("window", sorted(WINDOWS))
