@@ -3,11 +3,11 @@
 The spectrum is single-sided and scaled to *amplitude*: a sine A·sin(2πft + φ) whose
 frequency f falls on a frequency of the spectrum shows as a value A, whatever the window
 (the window's coherent gain Σw/n is divided out). Off that frequency the value is lower by
-the window's scalloping loss (at most 15 % for Hann without padding, < 1 % with the
+the window's scalloping loss (at most 15 % for Hann without padding, 1 % with the
 default padding of 4); ``find_peaks`` interpolates it away.
 
 Resolution and spacing are different things: two lines closer than about one *bin*
-1/T (T = n·dt, the record's duration) cannot be told apart, however finely the spectrum is
+1/T (T = n·dt, the record's duration; two bins with Hann) cannot be told apart, however finely the spectrum is
 sampled; zero-padding to ``pad``·n samples only samples the same curve more finely
 (``spacing_hz`` = 1/(n_fft·dt)), which makes the peak interpolation accurate.
 """
