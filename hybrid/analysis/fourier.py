@@ -6,10 +6,10 @@ frequency f falls on a frequency of the spectrum shows as a value A, whatever th
 the window's scalloping loss (at most 15 % for Hann without padding, 1 % with the
 default padding of 4); ``find_peaks`` interpolates it away.
 
-Resolution and spacing are different things: two lines closer than about one *bin*
-1/T (T = n·dt, the record's duration; two bins with Hann) cannot be told apart, however finely the spectrum is
-sampled; zero-padding to ``pad``·n samples only samples the same curve more finely
-(``spacing_hz`` = 1/(n_fft·dt)), which makes the peak interpolation accurate.
+Resolution and spacing are different things: two lines closer than about one *bin* 1/T
+(T = n·dt, the record's duration; two bins with Hann) cannot be told apart, however finely
+the spectrum is sampled; zero-padding to ``pad``·n samples only samples the same curve more
+finely (``spacing_hz`` = 1/(n_fft·dt)), which makes the peak interpolation accurate.
 """
 from __future__ import annotations
 
