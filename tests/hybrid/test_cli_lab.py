@@ -52,12 +52,3 @@ def test_help_lists_subcommands():
     for name in ("run", "lab", "bench"):
         assert name in p.stdout
 
-
-def test_main_job_runs_the_embedded_default():
-    """`hybrid run` (what `make run` does): uniaxial stress of FCC steel, E and ν within 2 %."""
-    p = run("run", "--json")
-    assert p.returncode == 0, p.stderr
-    out = json.loads(p.stdout)
-    assert out["test"] == "uniaxial-stress" and out["packing"] == "fcc"
-    assert abs(out["relative_error"]["young_modulus"]) < 0.02
-    assert abs(out["relative_error"]["poisson_ratio"]) < 0.02

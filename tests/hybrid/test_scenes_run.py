@@ -1,0 +1,98 @@
+"""Scene runs: Ctrl-C leaves a checkpoint and --resume continues it bit-identically; a run
+writes the results folder of design/scenes.md and never overwrites an existing one; the
+energy balance of a driven run is booked from the drive's reactions (issue: scenes)."""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import tomllib
+
+import numpy as np
+import pytest
+
+from hybrid.scenes.runner import Interrupted, SceneRun
+from hybrid.scenes.schema import parse_scene
+from tests.hybrid.test_scenes_validation import BASE
+
+
+def _mini(steps_per_chunk=40, duration=6e-11, extra=""):
+    text = BASE.replace("duration = 1e-10\n", f"duration = {duration!r}\npreload_steps = 60\n"
+                        f"chunk_steps = {steps_per_chunk}\ncheckpoint_every = 1000\n{extra}")
+    text += "\n[effects]\nparallel = false\n"
+    return parse_scene(tomllib.loads(text), "mini.toml")
+
+
+def _state(run):
+    s = run.system
+    return [s.positions.copy(), s.half_step_velocities.copy(), s.angular_velocities.copy(),
+            s.history.copy()]
+
+
+def test_interrupted_run_resumes_bit_identically(tmp_path, monkeypatch):
+    """Reference: an uninterrupted run. Then the same scene interrupted by a real SIGINT
+    after chunk 3, resumed from its checkpoint in a fresh SceneRun: final positions,
+    velocities, spins, pair history and every record equal to the last bit."""
+    scene = _mini()
+    ref = SceneRun(scene, tmp_path / "ref")
+    (tmp_path / "ref").mkdir()
+    ref_rec = ref.execute()
+    assert ref.run_step > 6 * 40 * 0.9            # ~ duration / dt steps in 40-step chunks
+
+    (tmp_path / "cut").mkdir()
+    cut = SceneRun(scene, tmp_path / "cut")
+    original = SceneRun._after_chunk
+    calls = {"n": 0}
+
+    def after_chunk(self):
+        original(self)
+        calls["n"] += 1
+        if calls["n"] == 3:
+            os.kill(os.getpid(), signal.SIGINT)   # what Ctrl-C sends
+    monkeypatch.setattr(SceneRun, "_after_chunk", after_chunk)
+    with pytest.raises(Interrupted) as stop:
+        cut.execute()
+    monkeypatch.setattr(SceneRun, "_after_chunk", original)
+    assert cut.run_step == 3 * 40 and "--resume" in str(stop.value)
+    assert (tmp_path / "cut" / "checkpoint" / "system.npz").is_file()
+
+    resumed = SceneRun(scene, tmp_path / "cut")
+    resumed.load_checkpoint()
+    rec = resumed.execute()
+    assert resumed.run_step == ref.run_step
+    for a, b in zip(_state(ref), _state(resumed)):
+        assert np.array_equal(a, b)
+    assert rec.keys() == ref_rec.keys()
+    for key in rec:
+        assert np.array_equal(rec[key], ref_rec[key]), key
+
+
+def test_resume_refuses_a_checkpoint_of_another_scene(tmp_path, monkeypatch):
+    from hybrid.scenes.reader import SceneError
+    scene = _mini()
+    (tmp_path / "a").mkdir()
+    run = SceneRun(scene, tmp_path / "a")
+    run.execute()
+    run.save_checkpoint()
+    other = _mini(duration=8e-11)
+    with pytest.raises(SceneError, match="another scene"):
+        SceneRun(other, tmp_path / "a").load_checkpoint()
+
+
+def test_drive_work_balances_the_energy_change_to_second_order(tmp_path):
+    """E_kin + E_el + dissipated − E_start against the drive's work W = Σ R·v·dt from the
+    recorded reactions: booked independently (the engine's energy evaluation vs the
+    reaction monitor), they differ by the integrator's O(dt²) error. Measured over 1 ns of
+    frictionless sliding: |balance| / energy scale 9.8e-4 at dt = 0.5 of the stable step,
+    2.3e-4 at 0.25 (ratio 4.2: second order)."""
+    errors = []
+    for factor in (0.5, 0.25):
+        scene = _mini(duration=1e-9, steps_per_chunk=500, extra=f"dt_factor = {factor}\n")
+        (tmp_path / str(factor)).mkdir()
+        rec = SceneRun(scene, tmp_path / str(factor)).execute()["energy"]
+        work, balance = rec[-1, 5], rec[-1, 6]
+        scale = max(abs(work), np.max(np.abs(rec[:, 1]) + np.abs(rec[:, 2])))
+        assert work > 0                               # the drive pushes the tip through the lattice
+        errors.append(abs(balance) / scale)
+    assert errors[0] < 3e-3, errors
+    assert 3.0 < errors[0] / errors[1] < 6.0, errors
