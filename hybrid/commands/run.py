@@ -55,7 +55,7 @@ def run(args) -> int:
         folder = results_folder(target)
         if folder != target:
             print(f"hybrid run: {target} exists; writing to {folder} instead", file=sys.stderr)
-    progress = not args.json and sys.stderr.isatty()
+    progress = not args.json
     runner = SceneRun(scene, folder, progress=progress, overrides=args.overrides)
     if args.resume:
         runner.load_checkpoint()

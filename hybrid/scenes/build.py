@@ -99,6 +99,7 @@ def build(scene: Scene) -> Built:
     for spec in scene.bodies:
         if spec.place is not None:
             _place(system, index[spec.name], index[spec.place.on], spec.place.gap)
+    _check_overlaps(scene, system)
     _boundaries(scene, built)
     _probes(scene, built)
     _time_step(scene, system)
@@ -120,6 +121,31 @@ def _check_pores(scene, spec, system, i, built) -> None:
         if removed == 0:
             raise SceneError(scene.source, f"bodies.{spec.name}.pores[{k}]",
                              "the pore removes no automaton (it lies between lattice points)")
+
+
+def _check_overlaps(scene, system) -> None:
+    """Bodies that are not bonded (not one group) must not interpenetrate: two such bodies
+    whose nearest centres are closer than 0.7 (a_i + a_j) — a contact compressed by more
+    than 30 %, beyond the small-strain laws' range (mca.limits) — are refused (a scene
+    error, not a violent first step)."""
+    from scipy.spatial import cKDTree
+
+    from mca.kernels import kinds as KC
+    a = system.ktab[system.kind, KC.A]
+    specs = scene.bodies
+    for i in range(len(specs)):
+        for j in range(i + 1, len(specs)):
+            if specs[i].group is not None and specs[i].group == specs[j].group:
+                continue
+            pi, pj = system.body_of == i, system.body_of == j
+            r, k = cKDTree(system.positions[pj]).query(system.positions[pi])
+            m = int(np.argmin(r))
+            limit = 0.7 * (a[pi][m] + a[pj][k[m]])
+            if r[m] < limit:
+                raise SceneError(scene.source, f"bodies.{specs[j].name}.shape",
+                                 f"bodies {specs[i].name!r} and {specs[j].name!r} overlap "
+                                 f"(nearest automata {r[m]:.3g} m apart, below {limit:.3g} m): "
+                                 "move one, give it `place`, or bond them with one `group`")
 
 
 def _place(system, upper: int, lower: int, gap: float) -> None:

@@ -167,11 +167,17 @@ class SceneRun:
             s.advance(1)
 
     def _bar(self):
+        """tqdm on a terminal (steps, steps/s, ETA, simulated time); plain lines about every
+        10 % elsewhere (a log file); nothing when ``progress`` is False (--json)."""
         if not self.progress:
             return None
+        import sys
+
         from tqdm import tqdm
-        return tqdm(total=self.n_steps, initial=self.run_step, unit="step", dynamic_ncols=True,
-                    desc=self.scene.info.name)
+        tty = sys.stderr.isatty()
+        return tqdm(total=self.n_steps, initial=self.run_step, unit="step", dynamic_ncols=tty,
+                    desc=self.scene.info.name, mininterval=0.5 if tty else 30.0,
+                    ncols=None if tty else 100, file=sys.stderr)
 
     # ------------------------------------------------------------------ records
     def _after_chunk(self) -> None:

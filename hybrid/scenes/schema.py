@@ -347,7 +347,7 @@ def _body(t: Table, materials: dict) -> BodySpec:
     place = None
     if t.has("place"):
         p = t.table("place")
-        place = PlaceSpec(p.string("on"), p.number("gap", 0.95, lo=0.5, hi=1.5))
+        place = PlaceSpec(p.string("on"), p.number("gap", 0.95, lo=0.7, hi=1.5))
         p.close()
     body = BodySpec(
         name=name, shape=shape, material=material, model=model,

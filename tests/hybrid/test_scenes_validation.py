@@ -204,3 +204,13 @@ def test_malformed_values_give_a_scene_error_never_a_crash(key, value):
         assert err.source == "mini.toml"
         head = key.split(".")[0]
         assert err.key.startswith(head), (key, str(err))
+
+
+def test_interpenetrating_bodies_are_refused(tmp_path, capsys):
+    """A tip sunk into the coating without `place`: the two bodies overlap."""
+    scene = tmp_path / "mini.toml"
+    scene.write_text(BASE.replace('place = { on = "coating", gap = 0.9 }\n', "")
+                     .replace("base_center = [9e-9, 7.5e-9, 30e-9]", "base_center = [9e-9, 7.5e-9, 22e-9]"))
+    assert main(["scene", "check", str(scene)]) == 2
+    err = capsys.readouterr().err
+    assert "bodies.tip.shape" in err and "'coating' and 'tip' overlap" in err
