@@ -43,12 +43,17 @@ def analyse(spec, record: np.ndarray) -> tuple[dict, object, list]:
     for ln in spec.expected:
         entry.setdefault("line_amplitudes", {})[ln.name] = _amplitude_at(spectrum, ln.frequency_hz)
     if spec.period_line is not None:
+        from mca.errors import InputError
         f_line = expected[spec.period_line]
-        period, sigma = sp.estimate_period(t, y, spec.period_speed, spec.period_speed / f_line,
-                                           harmonics=spec.harmonics)
         entry["period_line"] = spec.period_line
-        entry["pore_period_estimate_m"] = period
-        entry["pore_period_uncertainty_m"] = sigma
+        try:
+            period, sigma = sp.estimate_period(t, y, spec.period_speed, spec.period_speed / f_line,
+                                               harmonics=spec.harmonics)
+        except InputError as err:      # e.g. a record shorter than two periods: say so
+            entry["warning"] = f"period of {spec.period_line!r} not estimated: {err}"
+        else:
+            entry["pore_period_estimate_m"] = period
+            entry["pore_period_uncertainty_m"] = sigma
     return entry, spectrum, peaks
 
 
@@ -180,9 +185,11 @@ def _summary(run, records, analyses, wall_total) -> dict:
                    "scale_J": scale},
         "records": record_stats,
         "spectra": analyses,
-        "warnings": run.warnings,
+        "warnings": list(run.warnings),
     }
     for entry in analyses.values():
+        if "warning" in entry:
+            summary["warnings"].append(entry["warning"])
         if "pore_period_estimate_m" in entry:
             summary["pore_period_estimate_m"] = entry["pore_period_estimate_m"]
             summary["pore_period_uncertainty_m"] = entry["pore_period_uncertainty_m"]

@@ -96,3 +96,62 @@ def test_drive_work_balances_the_energy_change_to_second_order(tmp_path):
         errors.append(abs(balance) / scale)
     assert errors[0] < 3e-3, errors
     assert 3.0 < errors[0] / errors[1] < 6.0, errors
+
+
+def _check_results_folder(folder, summary):
+    """The results folder of design/scenes.md, read back."""
+    from hybrid.results.series import read_header, read_series
+    names = {p.name for p in folder.iterdir()}
+    for f in ("summary.json", "friction.csv", "energy.csv", "friction-spectrum.csv",
+              "friction-spectrum.png", "friction.png", "sample.png", "automata.pvd",
+              "automata_0000.vtu", "checkpoint"):
+        assert f in names, (f, sorted(names))
+    assert read_header(folder / "friction.csv")[:2] == [("t", "s"), ("friction_x", "N")]
+    assert read_header(folder / "friction-spectrum.csv") == [("frequency", "Hz"), ("amplitude", "N")]
+    series = read_series(folder / "friction.csv")
+    assert len(series["friction_x"]) == summary["records"]["friction"]["samples"]
+    for key in ("scene", "scene_hash", "physics", "sizes", "time_step", "timing_s", "energy",
+                "records", "spectra", "warnings", "overrides"):
+        assert key in summary, key
+    assert summary["physics"]["effects"]["contact"]["on"] is True
+    assert summary["sizes"]["automata"] == sum(summary["sizes"]["bodies"].values())
+    spectrum = summary["spectra"]["friction-spectrum"]
+    assert {"peaks", "noise_floor", "expected_lines", "bin_hz"} <= spectrum.keys()
+    import meshio
+    snap = meshio.read(folder / "automata_0000.vtu")
+    assert len(snap.points) == summary["sizes"]["automata"]
+    assert {"velocity", "stress", "body_id", "broken_bonds"} <= set(snap.point_data)
+
+
+def test_run_writes_the_results_folder_and_never_overwrites(tmp_path, capsys):
+    """`hybrid run` of the embedded default (shortened by --set: the whole default is the
+    slow test below) writes every output; a second run into the same folder goes to a new
+    numbered folder and says so; the first is untouched."""
+    from hybrid.cli import main
+    out = tmp_path / "res"
+    argv = ["run", "--out", str(out), "--set", "scene.duration=1.2e-9",
+            "--set", "scene.snapshot_interval=1e-9", "--set", "effects.parallel=false", "--json"]
+    assert main(argv) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["scene"] == "tribo-reduced"
+    assert summary["overrides"][0] == "scene.duration=1.2e-9"
+    _check_results_folder(out, summary)
+    # too short for two pore periods: the estimate is skipped with a warning, not a crash
+    assert any("not estimated" in w for w in summary["warnings"])
+    before = (out / "summary.json").read_bytes()
+    assert main(argv) == 0
+    captured = capsys.readouterr()
+    assert f"{out} exists; writing to {out}-1 instead" in captured.err
+    assert (out / "summary.json").read_bytes() == before
+    assert (tmp_path / "res-1" / "summary.json").is_file()
+
+
+@pytest.mark.slow
+def test_the_embedded_default_runs_to_its_results(tmp_path, capsys):
+    """`hybrid run` with no argument (what `make run` does): the reduced tribo scene, with
+    the pore period estimated within 5 %."""
+    from hybrid.cli import main
+    assert main(["run", "--out", str(tmp_path / "default"), "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    _check_results_folder(tmp_path / "default", summary)
+    assert abs(summary["pore_period_estimate_m"] / 30e-9 - 1) < 0.05

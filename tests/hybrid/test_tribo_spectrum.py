@@ -3,8 +3,8 @@ sliding over a coated sample carries the lattice line V/d, and with subsurface p
 period P the pore line V/P, which the same scene without pores lacks; the pore period is
 estimated from the friction record (issue: scenes, acceptance).
 
-Fast tier: a small scene (sample 60 × 15 × 21 nm, d = 3 nm, pores at P = 15 nm, three
-periods of sliding at 5 m/s). Slow: the shipped reduced default and its no-pore reference.
+Fast tier: the reduced scene at 10 m/s (see _small). Slow: the shipped reduced default
+and its no-pore reference as they are (5 m/s).
 """
 from __future__ import annotations
 
@@ -18,26 +18,22 @@ from hybrid.scenes.report import analyse
 from hybrid.scenes.runner import SceneRun
 from hybrid.scenes.schema import parse_scene
 
-V, D, P = 5.0, 3e-9, 15e-9
+V, D, P, PERIODS = 10.0, 3e-9, 30e-9, 3
 
 
 def _small(pores: bool):
-    data = tomllib.loads(library.read_text("tribo-reduced")[0])
-    data["scene"].update(name=f"tribo-small-{'pores' if pores else 'none'}", duration=3 * P / V,
-                         snapshot_interval=0.0)
-    sub, coat, tip = data["bodies"]
-    sub["shape"]["hi"] = [60e-9, 15e-9, 9e-9]
-    coat["shape"].update(lo=[0.0, 0.0, 9e-9], hi=[60e-9, 15e-9, 21e-9])
-    if pores:     # w = 6 nm, h = 3 nm, 4.5 nm under the surface (centre), across y
-        coat["pores"] = [{"shape": {"type": "box", "lo": [9e-9, 0.0, 15e-9], "hi": [15e-9, 15e-9, 18e-9]},
-                          "period": [P, 0.0, 0.0], "count": [4, 1, 1]}]
-    else:
-        coat.pop("pores")
-    tip["shape"].update(base_center=[9e-9, 7.5e-9, 40e-9], base_radius=7.5e-9, height=10e-9)
+    """The shipped reduced scene (tribo-reduced / tribo-reduced-nopores) driven twice as
+    fast (10 m/s: still 0.4 % of the coating's shear wave speed) at 0.8 of the stable step:
+    the same three pore periods in 3.6× fewer steps."""
+    data = tomllib.loads(library.read_text("tribo-reduced" if pores else "tribo-reduced-nopores")[0])
+    data["scene"].update(duration=PERIODS * P / V, dt_factor=0.8, snapshot_interval=0.0)
+    data["boundaries"][1]["velocity"] = [V, 0.0, 0.0]
     an = data["analysis"][0]
-    an["expected"][1]["length"] = P
+    for line in an["expected"]:
+        line["speed"] = V
+    an["period"]["speed"] = V
     data["effects"] = {"parallel": False}
-    return parse_scene(data, f"small tribo scene ({'pores' if pores else 'no pores'})")
+    return parse_scene(data, f"reduced tribo scene at {V} m/s ({'pores' if pores else 'no pores'})")
 
 
 def _spectrum(scene, folder):
