@@ -109,6 +109,10 @@ def _build(cfg):
     REST_OFFSET = cfg.rest_offset
     P_EXT = 0.0   # free surfaces are traction-free (mca-model §5 with P_ext = 0)
     par = dict(JIT_FLAGS, parallel=cfg.parallel)
+    # numba keys its on-disk cache on the bytecode and the closure's values, not on the jit
+    # options: each parallel-or-serial pass reads PARALLEL so that the two variants of one
+    # configuration get distinct cache entries (else the first compiled serves both)
+    PARALLEL = cfg.parallel
 
     @numba.njit(**par)
     def mean_strain_pass(pos, vel, xi_bar, omg, rot_inv, nbr, nbr_pair, n_nbr, kind, ktab, shift, dt):
@@ -116,6 +120,7 @@ def _build(cfg):
         neighbourhood's rotational tensor I_g (n, 6: xx yy zz xy xz yz, 1/m²), kept for the
         torque redistribution of pass 3. ``dt`` (s): the interval [t_{n−1}, t_n] of
         v^{n−1/2} (the previous step; its midpoint carries the bonds of ω_i)."""
+        _cache_key = PARALLEL  # noqa: F841 (see PARALLEL)
         n = pos.shape[0]
         for i in prange(n):
             ki = kind[i]
@@ -296,6 +301,7 @@ def _build(cfg):
         averaged mode then conserves energy like the explicit one. The kick spans
         ``dt_kick``, the drift ``dt`` (s); ``w_aut[i, 0]`` = 1/w_i with overlap weights.
         """
+        _cache_key = PARALLEL  # noqa: F841 (see PARALLEL)
         n = pos.shape[0]
         for i in prange(n):
             fx = force[i, 0]

@@ -183,6 +183,9 @@ def build_sweep(*, PERIODIC, REST_OFFSET, SHEAR, USE_OMEGA, BENDING, VISC_N, VIS
     COL_D = acc_width(USE_OMEGA, DISSIPATION) - 1
     COL_DISS = COL_Q + 1
     par = dict(JIT_FLAGS, parallel=parallel)
+    # the on-disk cache key must tell the parallel and serial variants apart (closure value
+    # read by each pass; see kernels/step.py, PARALLEL)
+    PARALLEL = parallel
 
     @numba.njit(**par)
     def sweep_pass(pos, vel, omg, pos_out, vel_out, omg_out, force, torque, xi_bar, kind, ktab,
@@ -195,6 +198,7 @@ def build_sweep(*, PERIODIC, REST_OFFSET, SHEAR, USE_OMEGA, BENDING, VISC_N, VIS
         whose midpoint carries the rates' pair axis (0 for the first step after the history
         was set at t_n); ``dt_kick`` (s) the kick's span, ``dt`` the drift's. ``hist_out`` may
         be ``hist`` (row p is read before it is written)."""
+        _cache_key = PARALLEL  # noqa: F841 (see PARALLEL)
         for blk in prange(block_lo.shape[0] - 1):
             hi = block_lo[blk + 1]
             c = cross_ptr[blk]
@@ -465,6 +469,7 @@ def build_sweep(*, PERIODIC, REST_OFFSET, SHEAR, USE_OMEGA, BENDING, VISC_N, VIS
                   bc_vel, f_ext, w_aut, damping, diss, dt_kick, dt, halo, halo_ptr, halo_slot,
                   acc, cross_buf, f_contact, t_contact, diss_contact):
         """After the sweep: the halo automata's own sums plus their cross rows, finished."""
+        _cache_key = PARALLEL  # noqa: F841 (see PARALLEL)
         for h in prange(halo.shape[0]):
             i = halo[h]
             fx = acc[i, 0]
