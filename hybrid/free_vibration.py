@@ -8,10 +8,9 @@ spin prescribed zero), nothing damps. Three records are taken at the free end: t
 transverse displacement u_y (bending), the mean axial u_x (axial) and the mean twist
 (torsion: Σ (r × u)_x / Σ |r|² about the axis). By the section's symmetries each record
 sees only its family (the others cancel in the mean); its largest spectral peak
-(Hann window, pyfftw when present, else numpy.fft) is the family's first mode.
-
-The peak is reported as the bin of the maximum, f_k = k/T, and refined by the parabola
-through the log-magnitudes of its neighbours (Grandke's interpolation for a Hann window).
+(hybrid.analysis.fourier: FFTW, Hann window) is the family's first mode, reported as the
+bin of the maximum, f_k = k/T, and refined by the parabola through the log-amplitudes of
+its neighbours (fourier.interpolate_peak).
 """
 from __future__ import annotations
 
@@ -24,30 +23,22 @@ import numpy as np
 KICK = 5e-3
 
 
-def _rfft(x: np.ndarray) -> np.ndarray:
-    try:
-        import pyfftw.interfaces.numpy_fft as fft
-    except ImportError:          # pragma: no cover - pyfftw is a Debian package of the stack
-        fft = np.fft
-    return fft.rfft(x)
-
-
 def peak_frequency(signal: np.ndarray, dt: float) -> dict:
     """Largest spectral peak of a real record sampled every ``dt`` (s).
 
-    Returns ``{"bin_hz": f_k, "interpolated_hz": f, "resolution_hz": 1/T}``, the mean removed
-    and a Hann window applied; bin 0 is never the peak.
+    hybrid.analysis.fourier.spectrum (FFTW) with the mean removed, a Hann window and no
+    zero-padding, so that its frequencies are the FFT bins k/T; bin 0 is never the peak.
+    Returns ``{"bin_hz": f_k, "interpolated_hz": f (fourier.interpolate_peak),
+    "resolution_hz": 1/T}``.
     """
+    from hybrid.analysis.fourier import interpolate_peak, spectrum
+
     x = np.asarray(signal, float)
-    x = (x - x.mean()) * np.hanning(len(x))
-    mag = np.abs(_rfft(x))
-    k = int(np.argmax(mag[1:])) + 1
-    res = 1.0 / (len(x) * dt)
-    shift = 0.0
-    if 1 <= k < len(mag) - 1 and mag[k - 1] > 0 and mag[k + 1] > 0:
-        a, b, c = np.log(mag[k - 1]), np.log(mag[k]), np.log(mag[k + 1])
-        shift = 0.5 * (a - c) / (a - 2.0 * b + c)
-    return {"bin_hz": k * res, "interpolated_hz": (k + shift) * res, "resolution_hz": res}
+    spec = spectrum(dt * np.arange(len(x)), x, detrend="constant", window="hann", pad=1)
+    k = int(np.argmax(spec.amplitude[1:])) + 1
+    f = interpolate_peak(spec, k)[0] if k < len(spec.amplitude) - 1 else spec.frequencies_hz[k]
+    return {"bin_hz": float(spec.frequencies_hz[k]), "interpolated_hz": float(f),
+            "resolution_hz": spec.bin_hz}
 
 
 def impulse(positions: np.ndarray, axis: int = 0):

@@ -19,9 +19,9 @@ from mca.errors import InputError
 
 #: layer spacing along a cube axis in units of d
 LAYER_SPACING = {"sc": 1.0, "fcc": 1.0 / math.sqrt(2.0)}
-#: largest number of DOF the command solves (SuperLU fill of a 3-D lattice grows fast; the
-#: largest solved: see the README table)
-MAX_DOFS = 600_000
+#: largest number of DOF the command solves: the factor's fill grows fast (measured on the
+#: 1 × 0.1 × 0.1 m bar: 174 k DOF took 2.8 GB with SLEPc + MUMPS, 103 k took 5.5 GB with scipy)
+MAX_DOFS = 400_000
 
 
 def bar_body(size, material, packing: str, d: float):
