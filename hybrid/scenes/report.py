@@ -29,6 +29,11 @@ def analyse(spec, record: np.ndarray) -> tuple[dict, object, list]:
     col = _AXES[spec.component] if record.shape[1] == 4 else 3 + _AXES[spec.component]
     start = int(spec.skip * len(record))
     t, y = record[start:, 0], record[start:, col]
+    steps = np.diff(t)
+    resampled = bool(len(steps) and np.ptp(steps) > 1e-6 * steps.mean())
+    if resampled:     # the kinematic step limit varied dt: linear interpolation onto the mean step
+        grid = np.linspace(t[0], t[-1], len(t))
+        t, y = grid, np.interp(grid, t, y)
     spectrum = sp.spectrum(t, y, detrend=None if spec.detrend == "none" else spec.detrend,
                            window=spec.window, pad=spec.pad, band=spec.band)
     peaks, floor = sp.find_peaks(spectrum)
@@ -37,6 +42,7 @@ def analyse(spec, record: np.ndarray) -> tuple[dict, object, list]:
                              bin_hz=spectrum.bin_hz)
     entry = {"record": spec.record, "component": spec.component, "samples": int(len(t)),
              "duration_s": float(t[-1] - t[0]), "bin_hz": spectrum.bin_hz,
+             "resampled_to_uniform_step": resampled,
              "window": spec.window, "detrend": spec.detrend, "pad": spec.pad,
              "band_hz": list(spec.band) if spec.band else None, "noise_floor": floor,
              "peaks": peaks, "expected_lines": matched}

@@ -49,17 +49,6 @@ from .contact_laws import contact_entry_gap, friction_coulomb, tangential_spring
 from .jit import jit
 
 
-@jit(parallel=True)
-def free_surface_contact_points(xi_bar, kind, ktab, q_free):
-    """q_ic = a_i (1 + ξ̄_i B_i / (2 G_i)) (m) for every automaton (§5 with P_ext = 0).
-
-    Args:
-        xi_bar: (n,) mean strains ξ̄ (−). kind: (n,) int32. ktab: kind table (kinds.py).
-        q_free: (n,) float64 output, m.
-    """
-    for i in prange(xi_bar.shape[0]):
-        k = kind[i]
-        q_free[i] = ktab[k, KC.A] * (1.0 + xi_bar[i] * ktab[k, KC.B] / ktab[k, KC.TWO_G])
 
 
 @jit
@@ -108,50 +97,79 @@ def _contact_pair(a, b, p, pos, vel, omg, q_free, kind, ktab, mu_table, hist_in,
             tau, (qa_free, qb_free), sigma, dissipated * S)
 
 
-@jit(parallel=True)
-def contact_force_pass(pos, vel, omg, q_free, kind, ktab, mu_table, ptr, idx, pair,
-                       hist_in, hist_out, dt, f_contact, t_contact, diss_contact, pair_sigma,
-                       freeze_rest):
-    """Contact forces, torques, friction history and dissipation of one step.
+def _build_passes(parallel: bool):
+    """The two contact passes, parallel (prange over automata) or serial. A system built
+    with ``parallel=False`` gets the serial twins: a parallel region costs a thread
+    launch per call, which on a loaded machine waits for a scheduler quantum (measured:
+    20 ms per step of a 3615-automaton scene with 4 contacts, against 2 ms for the rest of
+    the step). Each pass reads ``PARALLEL`` so that numba's on-disk cache, keyed on the
+    bytecode and the closure values (not on the jit options), keeps the twins apart."""
+    PARALLEL = parallel
 
-    Args:
-        pos: (n, 3) positions x^n, m. vel: (n, 3) velocities v^{n−1/2}, m/s.
-        omg: (n, 3) angular velocities ω^{n−1/2}, rad/s (zeros without rotation).
-        q_free: (n,) free-surface contact points, m (free_surface_contact_points).
-        kind: (n,) int32; ktab: (n_kinds, NCOL) kind table; mu_table: (n_kinds, n_kinds)
-            friction coefficients μ (−).
-        ptr (n+1,), idx, pair: int32 contact CSR (ContactList.ptr/idx/pair).
-        hist_in: (npairs, w) history: τ (Pa) in columns 0–2 and, with freeze_rest (w ≥ 5),
-            q_a^free, q_b^free at entry (m, 0 when apart); hist_out: same shape, output.
-        dt: time step, s.
-        f_contact, t_contact: (n, 3) outputs: the contact force (N) and torque (N·m) on each
-            automaton (overwritten, not accumulated).
-        diss_contact: (n,) output: energy dissipated this step by friction and by released
-            tangential springs, J, half of each pair's to each automaton (overwritten).
-        pair_sigma: (npairs,) output: normal stress of each pair, Pa (0 when apart).
-        freeze_rest: bool, keep the rest length of entry during a contact (see module).
-    """
-    n = pos.shape[0]
-    for i in prange(n):
-        i_signed = np.int64(i)
-        fx = fy = fz = tx = ty = tz = dsum = 0.0
-        for k in range(ptr[i], ptr[i + 1]):
-            j = np.int64(idx[k])
-            p = pair[k]
-            a, b = min(i_signed, j), max(i_signed, j)
-            force, torque_a, torque_b, tau, rest, sigma, dissipated = _contact_pair(
-                a, b, p, pos, vel, omg, q_free, kind, ktab, mu_table, hist_in, dt, freeze_rest)
-            if i_signed == a:
-                hist_out[p, 0], hist_out[p, 1], hist_out[p, 2] = tau[0], tau[1], tau[2]
-                if freeze_rest:
-                    hist_out[p, 3], hist_out[p, 4] = rest[0], rest[1]
-                pair_sigma[p] = sigma
-                fx, fy, fz = fx - force[0], fy - force[1], fz - force[2]
-                tx, ty, tz = tx + torque_a[0], ty + torque_a[1], tz + torque_a[2]
-            else:
-                fx, fy, fz = fx + force[0], fy + force[1], fz + force[2]
-                tx, ty, tz = tx + torque_b[0], ty + torque_b[1], tz + torque_b[2]
-            dsum += 0.5 * dissipated
-        f_contact[i, 0], f_contact[i, 1], f_contact[i, 2] = fx, fy, fz
-        t_contact[i, 0], t_contact[i, 1], t_contact[i, 2] = tx, ty, tz
-        diss_contact[i] = dsum
+    @jit(parallel=parallel)
+    def free_surface_contact_points(xi_bar, kind, ktab, q_free):
+        """q_ic = a_i (1 + ξ̄_i B_i / (2 G_i)) (m) for every automaton (§5 with P_ext = 0).
+
+        Args:
+            xi_bar: (n,) mean strains ξ̄ (−). kind: (n,) int32. ktab: kind table (kinds.py).
+            q_free: (n,) float64 output, m.
+        """
+        _cache_key = PARALLEL  # noqa: F841 (see _build_passes)
+        for i in prange(xi_bar.shape[0]):
+            k = kind[i]
+            q_free[i] = ktab[k, KC.A] * (1.0 + xi_bar[i] * ktab[k, KC.B] / ktab[k, KC.TWO_G])
+
+    @jit(parallel=parallel)
+    def contact_force_pass(pos, vel, omg, q_free, kind, ktab, mu_table, ptr, idx, pair,
+                           hist_in, hist_out, dt, f_contact, t_contact, diss_contact, pair_sigma,
+                           freeze_rest):
+        """Contact forces, torques, friction history and dissipation of one step.
+
+        Args:
+            pos: (n, 3) positions x^n, m. vel: (n, 3) velocities v^{n−1/2}, m/s.
+            omg: (n, 3) angular velocities ω^{n−1/2}, rad/s (zeros without rotation).
+            q_free: (n,) free-surface contact points, m (free_surface_contact_points).
+            kind: (n,) int32; ktab: (n_kinds, NCOL) kind table; mu_table: (n_kinds, n_kinds)
+                friction coefficients μ (−).
+            ptr (n+1,), idx, pair: int32 contact CSR (ContactList.ptr/idx/pair).
+            hist_in: (npairs, w) history: τ (Pa) in columns 0–2 and, with freeze_rest (w ≥ 5),
+                q_a^free, q_b^free at entry (m, 0 when apart); hist_out: same shape, output.
+            dt: time step, s.
+            f_contact, t_contact: (n, 3) outputs: the contact force (N) and torque (N·m) on each
+                automaton (overwritten, not accumulated).
+            diss_contact: (n,) output: energy dissipated this step by friction and by released
+                tangential springs, J, half of each pair's to each automaton (overwritten).
+            pair_sigma: (npairs,) output: normal stress of each pair, Pa (0 when apart).
+            freeze_rest: bool, keep the rest length of entry during a contact (see module).
+        """
+        _cache_key = PARALLEL  # noqa: F841 (see _build_passes)
+        n = pos.shape[0]
+        for i in prange(n):
+            i_signed = np.int64(i)
+            fx = fy = fz = tx = ty = tz = dsum = 0.0
+            for k in range(ptr[i], ptr[i + 1]):
+                j = np.int64(idx[k])
+                p = pair[k]
+                a, b = min(i_signed, j), max(i_signed, j)
+                force, torque_a, torque_b, tau, rest, sigma, dissipated = _contact_pair(
+                    a, b, p, pos, vel, omg, q_free, kind, ktab, mu_table, hist_in, dt, freeze_rest)
+                if i_signed == a:
+                    hist_out[p, 0], hist_out[p, 1], hist_out[p, 2] = tau[0], tau[1], tau[2]
+                    if freeze_rest:
+                        hist_out[p, 3], hist_out[p, 4] = rest[0], rest[1]
+                    pair_sigma[p] = sigma
+                    fx, fy, fz = fx - force[0], fy - force[1], fz - force[2]
+                    tx, ty, tz = tx + torque_a[0], ty + torque_a[1], tz + torque_a[2]
+                else:
+                    fx, fy, fz = fx + force[0], fy + force[1], fz + force[2]
+                    tx, ty, tz = tx + torque_b[0], ty + torque_b[1], tz + torque_b[2]
+                dsum += 0.5 * dissipated
+            f_contact[i, 0], f_contact[i, 1], f_contact[i, 2] = fx, fy, fz
+            t_contact[i, 0], t_contact[i, 1], t_contact[i, 2] = tx, ty, tz
+            diss_contact[i] = dsum
+
+    return free_surface_contact_points, contact_force_pass
+
+
+free_surface_contact_points, contact_force_pass = _build_passes(True)
+free_surface_contact_points_serial, contact_force_pass_serial = _build_passes(False)

@@ -49,7 +49,7 @@ import numpy as np
 from numba import prange
 
 from . import kinds as KC
-from .contact_pass import contact_force_pass, free_surface_contact_points
+from . import contact_pass as _contact
 from .jit import JIT_FLAGS
 from .laws import mean_strain_with_free_faces
 from .integrate import kick_drift
@@ -109,6 +109,12 @@ def _build(cfg):
     REST_OFFSET = cfg.rest_offset
     P_EXT = 0.0   # free surfaces are traction-free (mca-model §5 with P_ext = 0)
     par = dict(JIT_FLAGS, parallel=cfg.parallel)
+    if cfg.parallel:
+        free_surface_contact_points = _contact.free_surface_contact_points
+        contact_force_pass = _contact.contact_force_pass
+    else:        # serial twins: no thread launch per pass (see contact_pass._build_passes)
+        free_surface_contact_points = _contact.free_surface_contact_points_serial
+        contact_force_pass = _contact.contact_force_pass_serial
     # numba keys its on-disk cache on the bytecode and the closure's values, not on the jit
     # options: each parallel-or-serial pass reads PARALLEL so that the two variants of one
     # configuration get distinct cache entries (else the first compiled serves both)

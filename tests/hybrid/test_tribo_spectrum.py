@@ -18,7 +18,7 @@ from hybrid.scenes.report import analyse
 from hybrid.scenes.runner import SceneRun
 from hybrid.scenes.schema import parse_scene
 
-V, D, P, PERIODS = 10.0, 3e-9, 30e-9, 3
+V, D, P, PERIODS = 5.0, 3e-9, 30e-9, 3
 
 
 def _small(pores: bool):

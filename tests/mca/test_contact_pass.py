@@ -171,3 +171,25 @@ def test_oblique_collision_with_friction_closes_the_energy_balance(mu_value, fre
     assert dissipated > 1e-3 * start
     assert end + dissipated == pytest.approx(start, rel=1e-3)
     assert end < start
+
+
+def test_serial_twin_is_serial_and_bit_identical(pressed_blocks):
+    """A system built with parallel=False runs the serial twins of the contact passes (a
+    parallel region per step cost 20 ms on a loaded machine for a 3615-automaton scene with
+    4 contacts, against 0.2 ms serial); each automaton's gather is the same code, so the
+    twins agree to the last bit."""
+    from mca.kernels import contact_pass as cp
+    assert cp.contact_force_pass.targetoptions.get("parallel") is True
+    assert not cp.contact_force_pass_serial.targetoptions.get("parallel")
+    assert not cp.free_surface_contact_points_serial.targetoptions.get("parallel")
+    pos, vel, omg, xi_bar, kind, mu, cl, hist = pressed_blocks
+    q, out = _run_pass(pos, vel, omg, xi_bar, kind, STEEL_ZRO2, mu, cl, hist, freeze=True)
+    q2 = np.empty(len(pos))
+    cp.free_surface_contact_points_serial(xi_bar, kind, STEEL_ZRO2, q2)
+    o = dict(f=np.zeros_like(out["f"]), t=np.zeros_like(out["t"]), diss=np.zeros_like(out["diss"]),
+             hist=np.zeros_like(out["hist"]), sigma=np.zeros_like(out["sigma"]))
+    cp.contact_force_pass_serial(pos, vel, omg, q2, kind, STEEL_ZRO2, mu, cl.ptr, cl.idx, cl.pair,
+                                 hist, o["hist"], 1e-13, o["f"], o["t"], o["diss"], o["sigma"], True)
+    assert np.array_equal(q, q2)
+    for key in out:
+        assert np.array_equal(out[key], o[key]), key
