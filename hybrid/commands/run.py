@@ -61,6 +61,8 @@ def run(args) -> int:
         runner.load_checkpoint()
     if not args.json:
         print(runner.system.physics().describe())
+        th = runner.built.threads
+        print(f"  {'threads':<20} {'on ' if th['on'] else 'off'}  {th['why']}")
         print(f"scene {scene.info.name}: {runner.system.n} automata, {runner.system.n_pairs} pairs, "
               f"dt {runner.dt:.4g} s, about {int(round(scene.info.duration / runner.dt))} steps "
               f"-> {folder}")

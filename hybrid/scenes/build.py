@@ -35,6 +35,7 @@ class Built:
     probes: dict = field(default_factory=dict)  # record name -> automaton index
     wall_s: float = 0.0
     warnings: list = field(default_factory=list)
+    threads: dict = field(default_factory=dict)  # {"on": bool, "why": str}
 
 
 def _lattice_region(shape, d: float):
@@ -87,10 +88,11 @@ def build(scene: Scene) -> Built:
     t0 = time.perf_counter()
     fx = scene.effects
     bodies = [_body(scene, b) for b in scene.bodies]
+    parallel, why = _threads(fx.parallel, bodies)
     system = System(bodies, rotation=fx.rotation, shear=fx.shear, bending=fx.bending,
-                    contact=fx.contact, parallel=fx.parallel)
+                    contact=fx.contact, parallel=parallel)
     index = {b.name: i for i, b in enumerate(scene.bodies)}
-    built = Built(system, index)
+    built = Built(system, index, threads={"on": parallel, "why": why})
     for i, spec in enumerate(scene.bodies):
         if not np.any(system.body_of == i):
             raise SceneError(scene.source, f"bodies.{spec.name}.shape",
@@ -105,6 +107,21 @@ def build(scene: Scene) -> Built:
     _time_step(scene, system)
     built.wall_s = time.perf_counter() - t0
     return built
+
+
+PARALLEL_MIN_AUTOMATA = 20000   # "auto": numba threads from this many automata on
+
+
+def _threads(setting, bodies) -> tuple:
+    """(parallel, why): a parallel region costs a thread launch per pass, which small
+    systems do not repay (and which waits for a scheduler quantum on a loaded machine)."""
+    if setting != "auto":
+        return bool(setting), "set by the scene (effects.parallel)"
+    from mca.limits import system_memory
+    n = int(system_memory(bodies)["automata"])
+    if n >= PARALLEL_MIN_AUTOMATA:
+        return True, f"about {n} automata >= {PARALLEL_MIN_AUTOMATA}: numba threads"
+    return False, f"about {n} automata < {PARALLEL_MIN_AUTOMATA}: serial (thread launches cost more than they save)"
 
 
 def _check_pores(scene, spec, system, i, built) -> None:

@@ -171,7 +171,7 @@ def _summary(run, records, analyses, wall_total) -> dict:
     summary = {
         "scene": scene.info.name, "description": scene.info.description, "source": scene.source,
         "scene_hash": scene.hash(), "overrides": run.overrides,
-        "physics": s.physics().as_dict(),
+        "physics": s.physics().as_dict(), "threads": run.built.threads,
         "sizes": {"automata": int(s.n), "pairs": int(s.n_pairs),
                   "bodies": {b.name: int(np.count_nonzero(s.body_of == i)) for i, b in enumerate(scene.bodies)},
                   "fem_cells": 0, "fem_dofs": 0, "overlap_automata": 0},

@@ -167,17 +167,16 @@ class SceneRun:
             s.advance(1)
 
     def _bar(self):
-        """tqdm on a terminal (steps, steps/s, ETA, simulated time); plain lines about every
+        """tqdm on a terminal (steps, steps/s, ETA, simulated time); a plain line about every
         10 % elsewhere (a log file); nothing when ``progress`` is False (--json)."""
         if not self.progress:
             return None
         import sys
-
-        from tqdm import tqdm
-        tty = sys.stderr.isatty()
-        return tqdm(total=self.n_steps, initial=self.run_step, unit="step", dynamic_ncols=tty,
-                    desc=self.scene.info.name, mininterval=0.5 if tty else 30.0,
-                    ncols=None if tty else 100, file=sys.stderr)
+        if sys.stderr.isatty():
+            from tqdm import tqdm
+            return tqdm(total=self.n_steps, initial=self.run_step, unit="step",
+                        dynamic_ncols=True, desc=self.scene.info.name, file=sys.stderr)
+        return _LogProgress(self.scene.info.name, self.n_steps, self.run_step)
 
     # ------------------------------------------------------------------ records
     def _after_chunk(self) -> None:
@@ -326,3 +325,28 @@ def _broken_per_automaton(system) -> np.ndarray:
         np.add.at(counts, pairs[:, 1], 1)
         np.add.at(counts, pairs[:, 2], 1)
     return counts
+
+
+class _LogProgress:
+    """tqdm's update/set_postfix_str/close for a log: one line per tenth of the run."""
+
+    def __init__(self, name: str, total: int, done: int):
+        self.name, self.total, self.done = name, max(total, 1), done
+        self.t0, self.start, self.postfix = time.perf_counter(), done, ""
+        self.next = (10 * done // self.total + 1) * self.total / 10
+
+    def update(self, k: int) -> None:
+        self.done += k
+        if self.done >= self.next:
+            import sys
+            rate = (self.done - self.start) / max(time.perf_counter() - self.t0, 1e-9)
+            eta = (self.total - self.done) / max(rate, 1e-9)
+            print(f"{self.name}: {100 * self.done / self.total:3.0f} % ({self.done}/{self.total} steps, "
+                  f"{rate:.0f} steps/s, ETA {eta:.0f} s, {self.postfix})", file=sys.stderr, flush=True)
+            self.next = (10 * self.done // self.total + 1) * self.total / 10
+
+    def set_postfix_str(self, text: str) -> None:
+        self.postfix = text
+
+    def close(self) -> None:
+        pass

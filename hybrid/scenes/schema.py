@@ -137,7 +137,7 @@ class EffectsSpec:
     shear: bool
     bending: bool | None       # None: derived (on with explicit rotation)
     contact: bool | None       # None: derived (on when bodies can touch)
-    parallel: bool
+    parallel: object           # True, False or "auto" (threads from PARALLEL_MIN_AUTOMATA on)
 
 
 @dataclass(frozen=True)
@@ -417,9 +417,12 @@ def _boundary(t: Table, bodies: dict) -> BoundarySpec:
 
 
 def _effects(t: Table) -> EffectsSpec:
+    parallel = t.raw("parallel", "auto")
+    if parallel != "auto" and not isinstance(parallel, bool):
+        raise t.error("parallel", f"expected true, false or \"auto\", got {parallel!r}")
     e = EffectsSpec(rotation=t.string("rotation", "explicit", choices=ROTATIONS),
                     shear=t.boolean("shear", True), bending=t.boolean("bending", None),
-                    contact=t.boolean("contact", None), parallel=t.boolean("parallel", True))
+                    contact=t.boolean("contact", None), parallel=parallel)
     t.close()
     return e
 
