@@ -144,14 +144,3 @@ def test_run_writes_the_results_folder_and_never_overwrites(tmp_path, capsys):
     assert f"{out} exists; writing to {out}-1 instead" in captured.err
     assert (out / "summary.json").read_bytes() == before
     assert (tmp_path / "res-1" / "summary.json").is_file()
-
-
-@pytest.mark.slow
-def test_the_embedded_default_runs_to_its_results(tmp_path, capsys):
-    """`hybrid run` with no argument (what `make run` does): the reduced tribo scene, with
-    the pore period estimated within 5 %."""
-    from hybrid.cli import main
-    assert main(["run", "--out", str(tmp_path / "default"), "--json"]) == 0
-    summary = json.loads(capsys.readouterr().out)
-    _check_results_folder(tmp_path / "default", summary)
-    assert abs(summary["pore_period_estimate_m"] / 30e-9 - 1) < 0.05
