@@ -214,3 +214,20 @@ def test_interpenetrating_bodies_are_refused(tmp_path, capsys):
     assert main(["scene", "check", str(scene)]) == 2
     err = capsys.readouterr().err
     assert "bodies.tip.shape" in err and "'coating' and 'tip' overlap" in err
+
+
+def test_scene_show_fills_defaults_and_list_names_the_shipped(tmp_path, capsys):
+    """`hybrid scene show --json`: the validated scene with defaults filled in (the mini
+    scene gives no dt_factor, packing, rotation: 0.5, sc, explicit); `scene list --json`."""
+    import json
+    scene = tmp_path / "mini.toml"
+    scene.write_text(BASE)
+    assert main(["scene", "show", str(scene), "--json"]) == 0
+    shown = json.loads(capsys.readouterr().out)
+    assert shown["info"]["dt_factor"] == 0.5 and shown["effects"]["rotation"] == "explicit"
+    assert [b["packing"] for b in shown["bodies"]] == ["sc", "sc", "sc"]
+    assert shown["bodies"][1]["pores"][0]["count"] == [2, 1, 1]
+    assert shown["scene_hash"] == parse_scene(_data(), str(scene)).hash()
+    assert main(["scene", "list", "--json"]) == 0
+    listed = json.loads(capsys.readouterr().out)
+    assert {"tribo-reduced", "tribo-pores-30", "tribo-pores-60", "tribo-nopores", "impact", "sliding"} <= set(listed)
