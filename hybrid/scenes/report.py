@@ -86,7 +86,7 @@ def write_results(run, records: dict, wall_total: float) -> dict:
             continue
         files.append(write_series(folder / f"{r.name}.csv", cols).name)
     energy = records["energy"]
-    names = ["t", "kinetic", "elastic", "dissipated", "fracture", "drive_work", "balance"]
+    names = ["t", "kinetic", "elastic", "dissipated", "fracture", "external_work", "balance"]
     units = ["s", "J", "J", "J", "J", "J", "J"]
     files.append(write_series(folder / "energy.csv", [(n, u, energy[:, i]) for i, (n, u) in enumerate(zip(names, units))]).name)
     analyses = {}
@@ -185,7 +185,7 @@ def _summary(run, records, analyses, wall_total) -> dict:
                    "end_kinetic_J": float(energy[-1, 1]), "end_elastic_J": float(energy[-1, 2]),
                    "dissipated_J": float(energy[-1, 3] - energy[0, 3]),
                    "fracture_J": float(energy[-1, 4] - energy[0, 4]),
-                   "drive_work_J": float(energy[-1, 5]),
+                   "external_work_J": float(energy[-1, 5]),   # drives (reactions) + applied loads
                    "balance_J": float(energy[-1, 6]),
                    "largest_balance_error_relative": float(np.max(np.abs(energy[:, 6])) / scale),
                    "scale_J": scale},

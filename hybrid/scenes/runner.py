@@ -18,8 +18,9 @@ so its final state and records are bit-identical to an uninterrupted run's.
 
 Energy balance (independent of the engine's own sums): the drives' work W is booked from
 the recorded reactions, W = Σ_n R_n · v_drive · dt (the reaction is the force the drive
-exerts, step n → n+1 moves the driven set by v·dt), and compared with the change of
-E_kin + E_elastic + dissipated + fracture from the engine's energy evaluation.
+exerts, step n → n+1 moves the driven set by v·dt), plus the applied loads' work
+F·(x − x_start), and compared with the change of E_kin + E_elastic + dissipated +
+fracture from the engine's energy evaluation.
 """
 from __future__ import annotations
 
@@ -37,7 +38,7 @@ from mca.errors import NumericalError
 
 CHECKPOINT = "checkpoint"
 ENERGY_COLUMNS = [("t", "s"), ("kinetic", "J"), ("elastic", "J"), ("dissipated", "J"),
-                  ("fracture", "J"), ("drive_work", "J"), ("balance", "J")]
+                  ("fracture", "J"), ("external_work", "J"), ("balance", "J")]
 BALANCE_LIMIT = 0.5     # |balance| above this fraction of the energy scale: numerical failure
 
 
@@ -71,6 +72,7 @@ class SceneRun:
         self.next_snapshot = 0.0
         self.e_start = None
         self.t_start = 0.0
+        self.x_start = None
         self._work = {}                        # drive -> (rows booked, work J)
         self.warnings = list(self.built.warnings)
         self._stop = False
@@ -118,6 +120,7 @@ class SceneRun:
                 s.monitor_reaction(f"record:{r.name}", self.built.faces[r.boundary])
         self.phase = "run"
         self.t_start = self._time()
+        self.x_start = s.positions.copy()      # the applied loads' work is F·(x − x_start)
         self._record_energy()
 
     def _time(self) -> float:
@@ -210,10 +213,18 @@ class SceneRun:
             self._work[spec.name] = (done + len(log), work)
         return sum(w for _, w in self._work.values())
 
+    def load_work(self) -> float:
+        """W (J) of the applied forces (pressure boundaries) since the run began: constant
+        forces, so exactly Σ_i f_i · (x_i − x_i(start))."""
+        s = self.system
+        if s.f_ext.shape[0] != s.n or self.x_start is None:
+            return 0.0
+        return float(np.sum(s.f_ext * (s.positions - self.x_start)))
+
     def _record_energy(self) -> None:
         e = self.system.energies()
         total = e["total"] + e["dissipated"] + e["fracture"]
-        w = self.drive_work()
+        w = self.drive_work() + self.load_work()
         if self.e_start is None:
             self.e_start = total
         balance = total - self.e_start - w
@@ -280,6 +291,7 @@ class SceneRun:
                  "timing": self.timing, "warnings": self.warnings, "scene_hash": self.scene.hash(),
                  "snapshot_times": None if self.snapshots is None else self.snapshots.times}
         np.savez(new / "records.npz", energy=np.array(self.energy_rows).reshape(-1, 7),
+                 x_start=np.zeros((0, 3)) if self.x_start is None else self.x_start,
                  **{f"probe:{k}": np.array(v).reshape(-1, 7) for k, v in self.probe_rows.items()})
         (new / "run.json").write_text(json.dumps(state))
         final = self.folder / CHECKPOINT
@@ -303,6 +315,7 @@ class SceneRun:
         self.dt = self.system.dt
         with np.load(folder / "records.npz") as rec:
             self.energy_rows = rec["energy"].tolist()
+            self.x_start = rec["x_start"] if len(rec["x_start"]) else None
             for k in self.probe_rows:
                 self.probe_rows[k] = rec[f"probe:{k}"].tolist()
         self.phase, self.run_step = state["phase"], int(state["run_step"])

@@ -144,3 +144,16 @@ def test_run_writes_the_results_folder_and_never_overwrites(tmp_path, capsys):
     assert f"{out} exists; writing to {out}-1 instead" in captured.err
     assert (out / "summary.json").read_bytes() == before
     assert (tmp_path / "res-1" / "summary.json").is_file()
+
+
+def test_sliding_scene_balances_drive_and_pressure_work(tmp_path, capsys):
+    """The shipped sliding scene (the lab's sliding test as a scene): a block under 20 MPa
+    slid by its top at 5 m/s; contact friction dissipates nearly all the drive's work. The
+    balance counts the drive's work from its reaction and the pressure's F·Δx. Measured
+    over the scene's 0.6 ns: largest |E − E0 − W| 1.85e-3 of W (without the pressure's
+    work it was 1.6e-2); dissipated / W = 0.987."""
+    from hybrid.cli import main
+    assert main(["run", "sliding", "--out", str(tmp_path / "s"), "--json"]) == 0
+    e = json.loads(capsys.readouterr().out)["energy"]
+    assert e["largest_balance_error_relative"] < 5e-3
+    assert 0.95 < e["dissipated_J"] / e["external_work_J"] < 1.0
