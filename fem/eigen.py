@@ -51,27 +51,13 @@ def lowest_eigenpairs(K, M_diag, nev: int, shift: float = 0.0, tol: float = 1e-1
     """
     import scipy.sparse as sp
     from petsc4py import PETSc
-    from slepc4py import SLEPc
+
+    from fem.modal import _solve as solve_shift_invert
 
     Kp = _petsc_aij(K)
     Kp.setOption(PETSc.Mat.Option.SYMMETRIC, True)
     Mp = _petsc_aij(sp.diags(np.asarray(M_diag, float)))
-    eps = SLEPc.EPS().create(PETSc.COMM_SELF)
-    eps.setOperators(Kp, Mp)
-    eps.setProblemType(SLEPc.EPS.ProblemType.GHEP)
-    eps.setDimensions(nev=nev, ncv=max(2 * nev, nev + 15))
-    eps.setWhichEigenpairs(SLEPc.EPS.Which.TARGET_MAGNITUDE)
-    eps.setTarget(shift)
-    st = eps.getST()
-    st.setType(SLEPc.ST.Type.SINVERT)
-    st.setShift(shift)
-    ksp = st.getKSP()
-    ksp.setType("preonly")
-    pc = ksp.getPC()
-    pc.setType("cholesky")
-    pc.setFactorSolverType("mumps")
-    eps.setTolerances(tol, 200)
-    eps.solve()
+    eps = solve_shift_invert(Kp, Mp, nev, shift, tol)   # the modal analysis' solver
     nconv = eps.getConverged()
     if nconv < nev:
         raise NumericalError(f"eigen: SLEPc converged {nconv} of {nev} pairs (shift {shift:g}); "
