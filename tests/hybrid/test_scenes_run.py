@@ -125,20 +125,25 @@ def _check_results_folder(folder, summary):
 
 def test_run_writes_the_results_folder_and_never_overwrites(tmp_path, capsys):
     """`hybrid run` of the embedded default (shortened by --set: the whole default is the
-    slow test below) writes every output; a second run into the same folder goes to a new
+    slow test of tests/hybrid/test_tribo_spectrum.py) writes every output; a second run into the same folder goes to a new
     numbered folder and says so; the first is untouched."""
     from hybrid.cli import main
     out = tmp_path / "res"
-    argv = ["run", "--out", str(out), "--set", "scene.duration=1.2e-9",
-            "--set", "scene.snapshot_interval=1e-9", "--set", "effects.parallel=false", "--json"]
+    argv = ["run", "--out", str(out), "--set", "scene.duration=3e-9",
+            "--set", "scene.snapshot_interval=2e-9", "--json"]
     assert main(argv) == 0
     summary = json.loads(capsys.readouterr().out)
     assert summary["scene"] == "tribo-reduced"
-    assert summary["overrides"][0] == "scene.duration=1.2e-9"
+    assert summary["overrides"][0] == "scene.duration=3e-9"
     _check_results_folder(out, summary)
+    # five lattice periods d/V in the analysed record: the V/d line within one bin
+    lines = summary["spectra"]["friction-spectrum"]["expected_lines"]
+    lattice = next(m for m in lines if m["name"] == "lattice V/d" and m["harmonic"] == 1)
+    assert lattice["frequency_hz"] is not None and abs(lattice["offset_bins"]) <= 1.0, lines
     # too short for two pore periods: the estimate is skipped with a warning, not a crash
     assert any("not estimated" in w for w in summary["warnings"])
     before = (out / "summary.json").read_bytes()
+    argv[argv.index("scene.duration=3e-9")] = "scene.duration=1e-10"    # a short second run
     assert main(argv) == 0
     captured = capsys.readouterr()
     assert f"{out} exists; writing to {out}-1 instead" in captured.err

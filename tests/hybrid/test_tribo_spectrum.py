@@ -4,7 +4,9 @@ period P the pore line V/P, which the same scene without pores lacks; the pore p
 estimated from the friction record (issue: scenes, acceptance).
 
 The shipped reduced scene (3615 automata, three pore periods of 30 nm at 5 m/s, 120k
-steps) and its no-pore reference.
+steps) and its no-pore reference: slow (2 × ~3 min). The fast instance is
+tests/hybrid/test_scenes_run.py::test_run_writes_the_results_folder_and_never_overwrites
+(the default scene over 3 ns: the lattice line V/d within one bin).
 """
 from __future__ import annotations
 
@@ -37,6 +39,7 @@ def _spectrum(scene, folder):
     return entry
 
 
+@pytest.mark.slow
 def test_pore_line_appears_with_pores_only_and_gives_the_period(tmp_path):
     """Measured (tribo-reduced, 120k steps each): the lattice line at 1.6671 GHz (V/d =
     1.6667 GHz, 0.006 bin; bin 61.7 MHz) in both; the pore line at 0.1744 GHz (V/P =
