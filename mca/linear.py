@@ -9,8 +9,10 @@ its symmetry is a result (checked) and not an assumption:
 
 * central many-body law: σ_p = −k_p δr_p + β_p B_a ξ̄_a + (1 − β_p) B_b ξ̄_b with the series
   stiffness k_p = c_a β_p, β_p = c_b/(c_a + c_b), δr_p = n_p·(u_b − u_a), and
-  ξ̄_i = Σ_p ∂ξ⁰_ip/∂r δr_p / (N_i − n_free,i B_i/(2G_i)) (free directions at zero traction);
-  force S_p σ_p n_p on b, minus it on a (the prestress term σ ∂n/∂x vanishes at σ = 0);
+  ξ̄_i = Σ_p m_ip ∂ξ⁰_ip/∂r δr_p / (N_i − n_free,i B_i/(2G_i)) (free directions at zero
+  traction; m_ip the bond directions the pair stands for at i, 1 except for the interface
+  bonds of a group, n_free,i = N_i − Σ_p m_ip); force S_p σ_p n_p on b, minus it on a, S_p
+  the pair's contact area (the prestress term σ ∂n/∂x vanishes at σ = 0);
 * shear of linked pairs (incremental law over one interval from zero history, which at
   linear order is the integrated law of any path): τ_p = −(G_a + G_b) s_p with the slip of
   the contact points s_p = P_p(u_b − u_a)/r_p + n_p × (w_a θ_a + w_b θ_b), P_p = 1 − n nᵀ,
@@ -107,11 +109,15 @@ def _pair_constants(system):
         return kt[k1, KC.PAIR_BASE + k2 * KC.NP + c]
 
     delta = system.shift[:, 3] if system.shift.shape[0] == system.n_pairs else np.zeros(system.n_pairs)
+    # the pair's own contact area and its weights at the two ends (interface bonds of a
+    # group, System._bonds; the kind table's area and weights 1 elsewhere)
+    S, m_a, m_b = system.pair_area_weights()
+    a_a, a_b, gsum = kt[ka, KC.A], kt[kb, KC.A], pc(ka, kb, KC.P_GSUM)
     return dict(ka=ka, kb=kb, c_a=kt[ka, KC.C], B_a=kt[ka, KC.B], B_b=kt[kb, KC.B],
-                a_a=kt[ka, KC.A], a_b=kt[kb, KC.A], inv_csum=pc(ka, kb, KC.P_INV_CSUM),
+                a_a=a_a, a_b=a_b, inv_csum=pc(ka, kb, KC.P_INV_CSUM),
                 beta=pc(ka, kb, KC.P_Q_BETA), alpha=pc(ka, kb, KC.P_Q_ALPHA),
                 xi_a=pc(ka, kb, KC.P_XI_BETA), xi_b=pc(kb, ka, KC.P_XI_BETA),
-                S=pc(ka, kb, KC.P_AREA), gsum=pc(ka, kb, KC.P_GSUM), k_r=pc(ka, kb, KC.P_KR),
+                S=S, gsum=gsum, k_r=gsum * S * S / (12.0 * (a_a + a_b)), m_a=m_a, m_b=m_b,
                 delta=delta)
 
 
@@ -146,10 +152,12 @@ def _central(system, p, n, nd, ndof):
                                           (nd * pj[:, None] + np.arange(3)).ravel()]))),
                         shape=(npairs, ndof))
     N = kt[kind, KC.NDIR]
-    n_free = N - system.n_nbr
+    n_free = N - system.linked_weight()
     denom = N - n_free * kt[kind, KC.B] / kt[kind, KC.TWO_G]
-    # ξ̄ (na,) from δr: each pair adds its geometric-split slope to both ends
-    Wxi = sp.csr_matrix((np.concatenate([p["xi_a"] / denom[pi], p["xi_b"] / denom[pj]]),
+    # ξ̄ (na,) from δr: each pair adds its geometric-split slope to both ends, times the
+    # bond directions it stands for there (1 except at a group's interfaces)
+    Wxi = sp.csr_matrix((np.concatenate([p["m_a"] * p["xi_a"] / denom[pi],
+                                         p["m_b"] * p["xi_b"] / denom[pj]]),
                          (np.concatenate([pi, pj]), np.tile(np.arange(npairs), 2))),
                         shape=(na, npairs))
     # σ's mean-strain part from ξ̄: β B_a ξ̄_a + (1 − β) B_b ξ̄_b

@@ -67,12 +67,22 @@ def two_material_group(rotation):
                   rotation=rotation, parallel=False, interface_tolerance=0.1)
 
 
+def mixed_packing_group(rotation):
+    """SC steel under FCC aluminium of size d/√2: interface bonds with their own areas and
+    weights (lattice.interface_bonds)."""
+    z0 = 2 * D + 1.05 * 0.5 * (D + D / np.sqrt(2))
+    return System([Body("a", ((0, 0, 0), (2 * D, 2 * D, 2 * D)), STEEL, "sc", D, group="g"),
+                   Body("b", ((0, 0, z0), (2 * D, 2 * D, z0 + 1.5 * D)), SOFT, "fcc",
+                        D / np.sqrt(2), group="g", origin=(0, 0, z0))],
+                  rotation=rotation, parallel=False)
+
+
 @pytest.mark.parametrize("packing, rotation", [
     ("sc", "explicit"), ("sc", "none"), ("fcc", "explicit"), ("fcc", "none"),
-    ("sc", "averaged"), ("fcc", "averaged"), ("group", "explicit")])
+    ("sc", "averaged"), ("fcc", "averaged"), ("group", "explicit"), ("mixed", "explicit")])
 def test_stiffness_matches_finite_differences_of_the_force_kernels(packing, rotation):
-    system = (two_material_group(rotation) if packing == "group"
-              else block(packing, 3, rotation=rotation, parallel=False))
+    system = {"group": two_material_group, "mixed": mixed_packing_group}.get(
+        packing, lambda rot: block(packing, 3, rotation=rot, parallel=False))(rotation)
     K, _, nd = full_stiffness(system)
     assert nd == (6 if rotation == "explicit" else 3)
     probes = probe_automata(system)
