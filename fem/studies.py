@@ -191,8 +191,10 @@ PRESTRESS = np.array([[120e6, 30e6, -10e6], [30e6, -50e6, 20e6], [-10e6, 20e6, 8
 
 
 def rigid_rotation_errors(total_angle: float, n_steps: int, objective: bool = True,
-                          updated_geometry: bool = True, sigma0=PRESTRESS) -> dict:
-    """Rotate a pre-stressed block rigidly about z by ``total_angle`` (rad) in ``n_steps``.
+                          updated_geometry: bool = True, sigma0=PRESTRESS,
+                          axis=(0.0, 0.0, 1.0)) -> dict:
+    """Rotate a pre-stressed block rigidly about ``axis`` (any direction, normalised here;
+    default z) by ``total_angle`` (rad, several turns allowed) in ``n_steps``.
 
     Every node is moved kinematically (``kinematic_step``) on the exact rotation
     ``x = R(theta_k) X``; the stress must come out as ``R sigma0 R^T``.
@@ -217,7 +219,7 @@ def rigid_rotation_errors(total_angle: float, n_steps: int, objective: bool = Tr
     inv0 = _invariants(np.asarray(sigma0)[None])
     frame_err = inv_err = 0.0
     for k in range(1, n_steps + 1):
-        R = _rotation_z(total_angle * k / n_steps)
+        R = _rotation(axis, total_angle * k / n_steps)
         solver.kinematic_step((X @ R.T - X).ravel(), 1e-6)
         S = solver.stress()
         body = np.einsum("ji,kjl,lm->kim", R, S, R)
@@ -228,9 +230,12 @@ def rigid_rotation_errors(total_angle: float, n_steps: int, objective: bool = Tr
     return dict(frame_error=frame_err, invariant_error=float(inv_err), R=R)
 
 
-def _rotation_z(theta):
-    c, s = math.cos(theta), math.sin(theta)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+def _rotation(axis, theta):
+    """Rotation matrix by ``theta`` (rad) about ``axis`` (Rodrigues)."""
+    a = np.asarray(axis, float)
+    a = a / np.linalg.norm(a)
+    K = np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
+    return np.eye(3) + math.sin(theta) * K + (1.0 - math.cos(theta)) * K @ K
 
 
 def _invariants(S):

@@ -10,8 +10,10 @@ agreement says nothing about the choice itself:
   (G_a + G_b) S²/(12 (a_a + a_b)) with the pair's area S;
 - the shear-rate form (G_a + G_b)(ω_ab − (q_a ω_a + q_b ω_b)/r) × n (lever-weighted, equal
   to the spec's −(G_a γ̇_a + G_b γ̇_b) only for equal automata), evaluated on the mid-step
-  axis x − dt/2 Δv, and the objective update of τ and M (τ carried by the rotation of the
-  pair axis through the mid-step axis, then twisted; M by a second-order rotation);
+  axis x − dt/2 Δv, and the objective, time-reversible carry of τ and M (τ turned from the
+  pair axis at t_{n-1} to the mid-step axis, half the increment, the Cayley twist about
+  that axis, the other half, turned to the axis at t_n; M: half the increment, the Cayley
+  turn by the pair frame's spin, the other half);
 - free directions counted with the zero-traction strain ξ̄ B/(2G) (§5 at P_ext = 0);
 - averaged rotation as the least-squares spin I_g⁻¹ Σ r × Δv (with a 1e-9 regularisation);
 - interface bonds: the law at r − δ, the gap δ shared in proportion to the sizes, the
@@ -135,7 +137,13 @@ def forces(system, pos, vel, omega, hist, dt, dt_hist=None):
         # lever-weighted shear angles (equal automata: −(G_a γ̇_a + G_b γ̇_b) exactly)
         rate = np.cross((Ga + Gb) * (w - (qa / r)[:, None] * oa - (qb / r)[:, None] * ob), m)
         spin_n = 0.5 * np.einsum("pk,pk->p", oa + ob, m)
-        tau = _rotate_tangential(hist[:, :3], n, m, spin_n * dt_hist) - dt_hist * rate
+        prev = h - 0.5 * dt_hist * dv                    # the axis at t_{n-1}
+        prev = prev / np.linalg.norm(prev, axis=1)[:, None]
+        # carried reversibly: to the mid axis, half the increment, the twist, the other
+        # half, to the new axis (kernel's order)
+        twist = (0.5 * spin_n * dt_hist)[:, None] * m
+        tau = _turn_between(hist[:, :3], prev, m) - 0.5 * dt_hist * rate
+        tau = _turn_between(_cayley(tau, twist) - 0.5 * dt_hist * rate, m, n)
         new_hist[:, :3] = tau
         if cfg.viscous_tangential:
             eta = 0.5 * (kt[ka, KC.ETA_T] + kt[kb, KC.ETA_T])
@@ -150,7 +158,8 @@ def forces(system, pos, vel, omega, hist, dt, dt_hist=None):
         if cfg.bending:
             kr = (kt[ka, KC.G] + kt[kb, KC.G]) * S * S / (12.0 * (aa + ab))
             spin = w + spin_n[:, None] * m
-            M = _rotate_vector(hist[:, 3:], spin, dt_hist) + (dt_hist * kr)[:, None] * (ob - oa)
+            half_inc = (0.5 * dt_hist * kr)[:, None] * (ob - oa)
+            M = _cayley(hist[:, 3:] + half_inc, 0.5 * dt_hist * spin) + half_inc
             new_hist[:, 3:] = M
             ta = ta + wp[:, None] * M
             tb = tb - wp[:, None] * M
@@ -171,17 +180,16 @@ def forces(system, pos, vel, omega, hist, dt, dt_hist=None):
     return f, t, new_hist
 
 
-def _rotate_tangential(tau, n, m, twist):
-    mag = np.linalg.norm(tau, axis=1)
-    f = np.einsum("pk,pk->p", tau, n) / np.einsum("pk,pk->p", m, n)
-    p = tau - f[:, None] * m
-    pm = np.linalg.norm(p, axis=1)
-    scale = np.divide(mag, pm, out=np.ones_like(mag), where=pm > 0)
-    p = p * scale[:, None]
-    c = np.cross(n, p)
-    return p + twist[:, None] * c - 0.5 * (twist**2)[:, None] * p
+def _turn_between(v, a, b):
+    """Rows of v turned by the smallest rotation taking unit a to unit b (about a × b)."""
+    w = np.cross(a, b)
+    k = 1.0 / (1.0 + np.einsum("pk,pk->p", a, b))
+    c = np.cross(w, v)
+    return v + c + k[:, None] * np.cross(w, c)
 
 
-def _rotate_vector(mvec, w, dt):
-    c = np.cross(w, mvec)
-    return mvec + dt * c + 0.5 * dt * dt * np.cross(w, c)
+def _cayley(v, a):
+    """Rows of v turned by the Cayley rotation of a = tan(φ/2)·axis."""
+    c = np.cross(a, v)
+    k = 2.0 / (1.0 + np.einsum("pk,pk->p", a, a))
+    return v + k[:, None] * (c + np.cross(a, c))

@@ -4,7 +4,6 @@ Conventions: compression positive for the normal specific stress σ (Pa); ``a = 
 half size of an automaton (m); ``c = 2G/a`` (Pa/m) and ``B = 2G − K·D`` (Pa) are per-kind
 constants; ξ̄ is the automaton's mean strain (−).
 """
-from math import sqrt
 
 from .jit import jit_inline
 
@@ -61,55 +60,3 @@ def mean_strain_with_free_faces(sum_xi, n_linked, n_dirs, B_i, two_G_i, p_ext):
 def free_face_strain(xi_bar, B_i, two_G_i, p_ext):
     """Strain ξ_ic of an empty bond direction (zero traction against P_ext), mca-model §5."""
     return (xi_bar * B_i - p_ext) / two_G_i
-
-
-@jit_inline
-def rotate_tangential(tx, ty, tz, nx, ny, nz, mx, my, mz, twist):
-    """Carry a stored tangential vector with the pair (objective update).
-
-    Turns the vector from the old tangent plane into the new one (normal n) by the rotation
-    that takes the old pair axis to the new one — for a vector normal to the old axis that
-    rotation is τ − (τ·n)(n_old + n)/(1 + n_old·n), and n_old + n lies along the mid-step
-    axis m to second order, so τ − (τ·n)/(m·n) m (exactly in the new plane) — keeping its
-    length, then turns it by the angle ``twist`` (rad) about n, the pair's spin about its
-    axis. A rigid rotation of the whole body thus leaves the stored stress unchanged
-    relative to the pair; each step's carry is exact to third order in the step's angle.
-    (Projecting on the new plane instead, τ − (τ·n) n, shortens the part of τ across the
-    plane of rotation by 1 − cos α and so turns τ by O(α²) per step: a pair turned by 90° in
-    1000 steps kept τ to 5.7e-4 instead of 5.7e-8, tests/mca/test_invariants.py.) ``m`` = n
-    for a history set at the current time.
-    Returns the new (x, y, z).
-    """
-    mag2 = tx * tx + ty * ty + tz * tz
-    f = (tx * nx + ty * ny + tz * nz) / (mx * nx + my * ny + mz * nz)
-    px = tx - f * mx
-    py = ty - f * my
-    pz = tz - f * mz
-    p2 = px * px + py * py + pz * pz
-    if p2 > 0.0:
-        s = sqrt(mag2 / p2)
-        px *= s
-        py *= s
-        pz *= s
-    # rotation by `twist` about n (second-order accurate: Rodrigues with sin≈t, 1−cos≈t²/2)
-    cx = ny * pz - nz * py
-    cy = nz * px - nx * pz
-    cz = nx * py - ny * px
-    h = 0.5 * twist * twist
-    return (px + twist * cx - h * px, py + twist * cy - h * py, pz + twist * cz - h * pz)
-
-
-@jit_inline
-def rotate_vector(mx, my, mz, wx, wy, wz, dt):
-    """Turn a stored vector (e.g. the bending/torsion moment) with the pair's spin w (rad/s).
-
-    Second-order Rodrigues step m ← m + dt w×m + (dt²/2) w×(w×m).
-    """
-    cx = wy * mz - wz * my
-    cy = wz * mx - wx * mz
-    cz = wx * my - wy * mx
-    ccx = wy * cz - wz * cy
-    ccy = wz * cx - wx * cz
-    ccz = wx * cy - wy * cx
-    h = 0.5 * dt * dt
-    return (mx + dt * cx + h * ccx, my + dt * cy + h * ccy, mz + dt * cz + h * ccz)

@@ -41,7 +41,7 @@ from numba import prange
 from . import kinds as KC
 from .integrate import finish
 from .jit import JIT_FLAGS
-from .laws import central_stress, rotate_tangential, rotate_vector
+from .laws import central_stress
 
 
 @numba.njit(**JIT_FLAGS)
@@ -329,12 +329,45 @@ def build_sweep(*, PERIODIC, REST_OFFSET, SHEAR, USE_OMEGA, BENDING, VISC_N, VIS
                         rate_y = uz * mx_h - ux * mz_h
                         rate_z = ux * my_h - uy * mx_h
                         spin_n = 0.5 * ((oax + obx) * mx_h + (oay + oby) * my_h + (oaz + obz) * mz_h)
-                        twist = spin_n * dt_hist
-                        t0x, t0y, t0z = rotate_tangential(hist[p, 0], hist[p, 1], hist[p, 2],
-                                                          nx, ny, nz, mx_h, my_h, mz_h, twist)
-                        taux = t0x - dt_hist * rate_x
-                        tauy = t0y - dt_hist * rate_y
-                        tauz = t0z - dt_hist * rate_z
+                        # the stored τ is carried time-reversibly: from the axis at t_{n-1}
+                        # (p = h − dt_hist Δv/2) to the mid-step axis m, half the increment
+                        # (⊥ m), the twist about m, the other half, to the axis n at t_n.
+                        # Each turn is an exact rotation undone by its reverse (the smallest
+                        # turn between two axes and a Cayley twist: mca/reference.py's
+                        # _turn_between and _cayley, written here for vectors ⊥ the axis).
+                        # The former carry (project on the new plane, twist, add) was not
+                        # reversible at O(dt²·rotation·τ): the energy of a free vibrating
+                        # block grew secularly (+3.5 % in 10⁶ steps at 1 m/s, +41 % in 4·10⁶)
+                        rpx = hx - 0.5 * dt_hist * dvx
+                        rpy = hy - 0.5 * dt_hist * dvy
+                        rpz = hz - 0.5 * dt_hist * dvz
+                        rp = sqrt(rpx * rpx + rpy * rpy + rpz * rpz)
+                        d1 = rp + rpx * mx_h + rpy * my_h + rpz * mz_h    # |p| (1 + p̂·m)
+                        d2 = 1.0 + mx_h * nx + my_h * ny + mz_h * nz      # 1 + m·n
+                        qt = 0.5 * spin_n * dt_hist                      # tan of half the twist
+                        d3 = 1.0 + qt * qt
+                        inv_c = 1.0 / (d1 * d2 * d3)      # one division for the three
+                        c3 = inv_c * d1 * d2
+                        ct = (1.0 - qt * qt) * c3          # cos, sin of the twist
+                        st = 2.0 * qt * c3
+                        t0x = hist[p, 0]
+                        t0y = hist[p, 1]
+                        t0z = hist[p, 2]
+                        g = (t0x * mx_h + t0y * my_h + t0z * mz_h) * inv_c * d2 * d3
+                        hdt = 0.5 * dt_hist
+                        t0x -= g * (rpx + rp * mx_h) + hdt * rate_x
+                        t0y -= g * (rpy + rp * my_h) + hdt * rate_y
+                        t0z -= g * (rpz + rp * mz_h) + hdt * rate_z
+                        cx = my_h * t0z - mz_h * t0y
+                        cy = mz_h * t0x - mx_h * t0z
+                        cz = mx_h * t0y - my_h * t0x
+                        t0x = ct * t0x + st * cx - hdt * rate_x
+                        t0y = ct * t0y + st * cy - hdt * rate_y
+                        t0z = ct * t0z + st * cz - hdt * rate_z
+                        g = (t0x * nx + t0y * ny + t0z * nz) * inv_c * d1 * d3
+                        taux = t0x - g * (mx_h + nx)
+                        tauy = t0y - g * (my_h + ny)
+                        tauz = t0z - g * (mz_h + nz)
                         hist_out[p, 0] = taux
                         hist_out[p, 1] = tauy
                         hist_out[p, 2] = tauz
@@ -379,11 +412,25 @@ def build_sweep(*, PERIODIC, REST_OFFSET, SHEAR, USE_OMEGA, BENDING, VISC_N, VIS
                             spx = wx + spin_n * mx_h
                             spy = wy + spin_n * my_h
                             spz = wz + spin_n * mz_h
-                            m0x, m0y, m0z = rotate_vector(hist[p, 3], hist[p, 4], hist[p, 5],
-                                                          spx, spy, spz, dt_hist)
-                            mx = m0x + dt_hist * k_r * (obx - oax)
-                            my = m0y + dt_hist * k_r * (oby - oay)
-                            mz = m0z + dt_hist * k_r * (obz - oaz)
+                            # carried time-reversibly like τ: half the increment, the pair
+                            # frame's turn (Cayley), the other half
+                            ax = 0.5 * dt_hist * spx         # Cayley vector of the turn
+                            ay = 0.5 * dt_hist * spy
+                            az = 0.5 * dt_hist * spz
+                            kc = 2.0 / (1.0 + ax * ax + ay * ay + az * az)
+                            hk = 0.5 * dt_hist * k_r
+                            ix = hk * (obx - oax)
+                            iy = hk * (oby - oay)
+                            iz = hk * (obz - oaz)
+                            m0x = hist[p, 3] + ix
+                            m0y = hist[p, 4] + iy
+                            m0z = hist[p, 5] + iz
+                            cx = ay * m0z - az * m0y
+                            cy = az * m0x - ax * m0z
+                            cz = ax * m0y - ay * m0x
+                            mx = m0x + kc * (cx + ay * cz - az * cy) + ix
+                            my = m0y + kc * (cy + az * cx - ax * cz) + iy
+                            mz = m0z + kc * (cz + ax * cy - ay * cx) + iz
                             hist_out[p, 3] = mx
                             hist_out[p, 4] = my
                             hist_out[p, 5] = mz

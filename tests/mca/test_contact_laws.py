@@ -161,9 +161,15 @@ def test_entry_gap_is_continuous_and_compression_only():
         assert overlap == max(0.0, -gap) and overlap < 1.1e-15
 
 
+def _stress(lo, hi):
+    """Stresses of the physical range (Pa): zero or at least 1 µPa in magnitude. Below that
+    the reference's squares of stresses (~1e-316) fall into subnormals and lose precision
+    (a draw of τ = 1.8e-158 Pa differed at the 1e-9 tolerance)."""
+    return st.floats(lo, hi, allow_subnormal=False).filter(lambda x: x == 0.0 or abs(x) >= 1e-6)
+
+
 @settings(max_examples=300, deadline=None)
-@given(st.floats(-3e9, 3e9, allow_subnormal=False), st.floats(0.0, 3e9, allow_subnormal=False),
-       st.floats(1e7, 1e9), st.floats(1.0, 10.0))
+@given(_stress(-3e9, 3e9), _stress(0.0, 3e9), st.floats(1e7, 1e9), st.floats(1.0, 10.0))
 def test_bond_criterion_matches_principal_stress_reference(sigma_n, tau_abs, sigma_t, ratio):
     sigma_c = ratio * sigma_t
     with np.errstate(under="ignore"):           # squares of sub-Pa stresses: harmless

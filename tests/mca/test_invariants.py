@@ -259,7 +259,7 @@ def test_prestressed_free_body_moves_rigidly_with_its_stress():
 
 
 def test_stored_shear_of_a_turning_pair_turns_with_it():
-    """The objective carry of a linked pair's tangential stress (laws.rotate_tangential): a
+    """The objective carry of a linked pair's tangential stress (mca/kernels/sweep.py): a
     lone pair holding τ0 (across and along the plane of the turn) turned rigidly about an
     oblique axis by 90° in 1000 exact increments (chord velocities; both spins the chord's
     rotation rate plus the turn's spin about the pair axis, so the contact points do not
