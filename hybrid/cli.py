@@ -20,6 +20,7 @@ COMMANDS = {
     "modal": ("hybrid.commands.modal", "modal analysis (eigenfrequencies and mode shapes)"),
     "converge": ("hybrid.commands.converge", "mesh-convergence sweep of a quantity of interest"),
     "scene": ("hybrid.commands.scene", "list, check or show scenes"),
+    "study": ("hybrid.commands.study", "studies: MCA vs FEM modes, the Lamb problem, accuracy vs cost"),
 }
 
 
