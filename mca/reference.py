@@ -135,7 +135,10 @@ def forces(system, pos, vel, omega, hist, dt, dt_hist=None):
         oa, ob = omega[i], omega[j]
         Ga, Gb = kt[ka, KC.G][:, None], kt[kb, KC.G][:, None]
         # lever-weighted shear angles (equal automata: −(G_a γ̇_a + G_b γ̇_b) exactly)
-        rate = np.cross((Ga + Gb) * (w - (qa / r)[:, None] * oa - (qb / r)[:, None] * ob), m)
+        # ... measured on the rest length r0 = a_a + a_b + δ (k_t = (G_a + G_b) S / r0)
+        r0 = aa + ab + delta
+        rate = np.cross((Ga + Gb) * (r / r0)[:, None]
+                        * (w - (qa / r)[:, None] * oa - (qb / r)[:, None] * ob), m)
         spin_n = 0.5 * np.einsum("pk,pk->p", oa + ob, m)
         prev = h - 0.5 * dt_hist * dv                    # the axis at t_{n-1}
         prev = prev / np.linalg.norm(prev, axis=1)[:, None]

@@ -410,7 +410,9 @@ def _build_rows(SHEAR, EXPLICIT, AVERAGED, BENDING, CONTACT):
                         # slip levers from i's and j's side
                         q_i = q_a if a_lo == i else r - q_a
                         q_j = r - q_i
-                        kt = ktab[ka, pc + KC.P_GSUM] * S / r
+                        kt = ktab[ka, pc + KC.P_GS_R0] * S      # (G_a + G_b) S / r0
+                        if iface:
+                            kt = ktab[ka, pc + KC.P_GSUM] * S / (ktab[ka, KC.A] + ktab[kb, KC.A] + shift[p, 3])
                         if AVERAGED:
                             # |x + y|² ≤ (1+ε)|x|² + (1+1/ε)|y|²: the spin part y is in kappa
                             kt = (1.0 + eps) * kt
@@ -584,7 +586,9 @@ def _kappa(n, pair_i, pair_j, pos, shift, periodic, iface, kind, ktab, kappa):
         if iface:
             S, q_a = _interface_pair(shift, p, ktab, ka, kind[b], col, r, q_a)
         q_b = r - q_a
-        kt = ktab[ka, col + KC.P_GSUM] * S / r
+        kt = ktab[ka, col + KC.P_GS_R0] * S           # (G_a + G_b) S / r0
+        if iface:
+            kt = ktab[ka, col + KC.P_GSUM] * S / (ktab[ka, KC.A] + ktab[kind[b], KC.A] + shift[p, 3])
         kappa[a] += 2.0 * kt * q_a * q_a
         kappa[b] += 2.0 * kt * q_b * q_b
 

@@ -86,16 +86,17 @@ def energy_drift(steps, amplitude=5.0, every=50):
 
 
 def test_energy_drift_over_1e5_steps_with_explicit_rotation():
-    """Regression: the tangential and bending histories were carried to the new step by a
-    projection, a twist and the increment in that order, which is not time-reversible,
-    and the energy of this block (5 m/s, strain ≈ 5/v_S = 1.6e-3) grew by 8.9e-3 in 10⁵
-    steps, accelerating (2.7e-2 in 2·10⁵; at 1 m/s +2.6e-2 in 10⁶ and +41 % in 4·10⁶
-    steps). Carried reversibly (mca/kernels/sweep.py): measured drift 8.2e-4, spread
-    4.2e-4 (at dt/2 over the same time −7.8e-5: what is left is mostly discretisation)."""
+    """Regression of two defects of the linked pairs' tangential law, each a secular
+    growth of this block's energy (5 m/s, strain ≈ 5/v_S = 1.6e-3) over 10⁵ steps:
+    the histories carried by a projection, a twist and the increment in that order (not
+    time-reversible): +8.9e-3, accelerating (2.7e-2 in 2·10⁵; at 1 m/s +2.6e-2 in 10⁶, +41 %
+    in 4·10⁶); carried reversibly but with the spring on the current length, k_t =
+    (G_a + G_b) S / r, which has no potential (the lattice vibration pumps it): +8.2e-4.
+    Now (reversible carry, k_t on the rest length r0): drift 8.6e-5, spread 7.8e-5."""
     drift, slope, spread = energy_drift(100_000)
     print(f"drift over 1e5 steps {drift:.2e} (slope {slope:.2e}/step), spread {spread:.2e}")
-    assert abs(drift) < 2.5e-3
-    assert spread < 1.2e-3
+    assert abs(drift) < 2.6e-4
+    assert spread < 2.4e-4
 
 
 @pytest.mark.slow
@@ -244,13 +245,13 @@ def crack_cascade(load=0.9, steps=1500, every=10):
 
 
 def test_bond_breaking_cascade_balances_energy_and_nothing_flies_off():
-    """The plate loses 158 of its 2279 bonds over 23 checks (steps 10 to 1080), 0.36 of E0
+    """The plate loses 140 of its 2279 bonds over 19 checks (steps 10 to 1370), 0.34 of E0
     going into fracture; the balance kinetic + elastic + dissipated + fracture stays within
-    1 % of E0 (measured 4.6e-3: the energy a bond held when it broke leaves as fracture
+    1 % of E0 (measured 4.4e-3: the energy a bond held when it broke leaves as fracture
     energy, none is created), and no automaton gets much faster than a free face releasing
-    the strength in one dimension, 2σ_s/(ρ v_P) = 43 m/s: measured 48 m/s (1.11×; the
-    crack tip focuses the release in 3D), bound 1.5× — energy created at a break would
-    launch automata at km/s."""
+    the strength in one dimension, 2σ_s/(ρ v_P) = 43 m/s: measured 38 m/s (48 m/s with
+    another crack path, 1.11×: the crack tip focuses the release in 3D), bound 1.5× —
+    energy created at a break would launch automata at km/s."""
     dev, vmax, s = crack_cascade()
     log = s.broken_bonds_log
     active = log[log[:, 2] > 0]
