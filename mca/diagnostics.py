@@ -153,8 +153,7 @@ def energies(system, snap: Snapshot) -> dict:
     see kernels/step.py): U_i = Ω0 D [G Var_i(ξ) + K D ξ̄_i²/2], Var over the N bond
     directions with the zero-traction strain in the empty ones (an interface bond of a
     group counts as m = S_p/S_i directions, System.pair_area_weights). Tangential: per pair
-    |τ|² S r0 / (2 (G_a + G_b)) (spring k_t = (G_a+G_b) S / r0 on the slip, r0 = a_a + a_b + δ
-    the bond's rest length). Bending:
+    |τ|² S r / (2 (G_a + G_b)) (spring k_t = (G_a+G_b) S / r on the slip). Bending:
     |M|²/(2 k_r) with k_r = (G_a+G_b) S²/(12 (a_a + a_b)); S the pair's contact area.
 
     With overlap weights (System.set_weights) every term is the weighted one: kinetic with
@@ -197,7 +196,7 @@ def _energies(system, snap: Snapshot) -> dict:
         u_central = np.bincount(system.pair_i, w_pair * pair_part, n) + w_aut[:, 1] * mean_part
     Gs = kt[ka, KC.G] + kt[kb, KC.G]
     tau2 = (snap.history[:, :3] ** 2).sum(axis=1)
-    u_tan = w_pair * tau2 * S * (a_a + a_b + _rest_offset(system)) / (2.0 * Gs)   # r0
+    u_tan = w_pair * tau2 * S * r / (2.0 * Gs)
     k_r = Gs * S * S / (12.0 * (a_a + a_b))
     u_bend = w_pair * (snap.history[:, 3:] ** 2).sum(axis=1) / (2.0 * k_r)
     m = system.mass

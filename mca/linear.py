@@ -201,9 +201,7 @@ def _slip_map(system, p, r, n, nd, ndof):
 def _shear(system, p, r, n, nd, ndof):
     """K of the shear law of linked pairs, (ndof, ndof) CSR."""
     T, F = _slip_map(system, p, r, n, nd, ndof)
-    # S τ = −S (G_a + G_b) (r/r0) s: the shear law measures the slip on the rest length r0
-    r0 = p["a_a"] + p["a_b"] + p["delta"]
-    tau = sp.diags(np.repeat(-p["gsum"] * p["S"] * r / r0, 3)) @ T
+    tau = sp.diags(np.repeat(-p["gsum"] * p["S"], 3)) @ T       # S τ = −S (G_a + G_b) s
     return -(F @ tau)
 
 

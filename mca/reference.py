@@ -14,6 +14,8 @@ agreement says nothing about the choice itself:
   pair axis at t_{n-1} to the mid-step axis, half the increment, the Cayley twist about
   that axis, the other half, turned to the axis at t_n; M: half the increment, the Cayley
   turn by the pair frame's spin, the other half);
+- the normal pull −S |τ|² / (2 (G_a + G_b)) of the tangential spring (its energy's
+  dependence on r at a fixed shear angle, which the spec leaves out);
 - free directions counted with the zero-traction strain ξ̄ B/(2G) (§5 at P_ext = 0);
 - averaged rotation as the least-squares spin I_g⁻¹ Σ r × Δv (with a 1e-9 regularisation);
 - interface bonds: the law at r − δ, the gap δ shared in proportion to the sizes, the
@@ -135,10 +137,7 @@ def forces(system, pos, vel, omega, hist, dt, dt_hist=None):
         oa, ob = omega[i], omega[j]
         Ga, Gb = kt[ka, KC.G][:, None], kt[kb, KC.G][:, None]
         # lever-weighted shear angles (equal automata: −(G_a γ̇_a + G_b γ̇_b) exactly)
-        # ... measured on the rest length r0 = a_a + a_b + δ (k_t = (G_a + G_b) S / r0)
-        r0 = aa + ab + delta
-        rate = np.cross((Ga + Gb) * (r / r0)[:, None]
-                        * (w - (qa / r)[:, None] * oa - (qb / r)[:, None] * ob), m)
+        rate = np.cross((Ga + Gb) * (w - (qa / r)[:, None] * oa - (qb / r)[:, None] * ob), m)
         spin_n = 0.5 * np.einsum("pk,pk->p", oa + ob, m)
         prev = h - 0.5 * dt_hist * dv                    # the axis at t_{n-1}
         prev = prev / np.linalg.norm(prev, axis=1)[:, None]
@@ -148,6 +147,9 @@ def forces(system, pos, vel, omega, hist, dt, dt_hist=None):
         tau = _turn_between(hist[:, :3], prev, m) - 0.5 * dt_hist * rate
         tau = _turn_between(_cayley(tau, twist) - 0.5 * dt_hist * rate, m, n)
         new_hist[:, :3] = tau
+        # the pull −∂U/∂r of the spring's energy |τ|² S r / (2 (G_a + G_b)) at a fixed angle
+        pull = -np.einsum("pk,pk->p", tau, tau) * S / (2.0 * (Ga + Gb)[:, 0])
+        F = F + (wp * pull)[:, None] * n
         if cfg.viscous_tangential:
             eta = 0.5 * (kt[ka, KC.ETA_T] + kt[kb, KC.ETA_T])
             vn = np.einsum("pk,pk->p", dv, n)

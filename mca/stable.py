@@ -27,7 +27,8 @@ laws:
   'none' θ = 0, with 'averaged' θ_a is the least-squares spin of a's neighbourhood, a linear
   map of its neighbours' displacements, bounded below by Loewner's order);
 * bending/torsion — k_r on θ_b − θ_a (explicit rotation);
-* prestress (geometric stiffness) — (|σ| + |τ|) S / r on u_b − u_a, all directions;
+* prestress (geometric stiffness) — (|σ| + 2|τ| + |τ|²/(2 (G_a + G_b))) S / r on u_b − u_a,
+  all directions (the stored shear's turn and the tangential spring's normal pull);
 * contacts of the current list (every listed pair, touching or not, so the bound holds
   until the next rebuild) — normal c_a c_b/(c_a + c_b) S, tangential (G_a + G_b) S/r + μ
   times the normal one (the sliding branch couples the normal motion into the tangential
@@ -402,7 +403,10 @@ def _build_rows(SHEAR, EXPLICIT, AVERAGED, BENDING, CONTACT):
                     else:
                         sig = -ca * (q_a - ktab[ka, KC.A]) + ktab[ka, KC.B] * xa
                     tau = sqrt(hist[p, 0] ** 2 + hist[p, 1] ** 2 + hist[p, 2] ** 2)
-                    kg = (abs(sig) + tau) * S / r
+                    # the tangential spring's pull S τ²/(2 (G_a + G_b)) along n: its turn
+                    # with n (τ²/(2 G_sum)) and its change with the shear angle (S τ / r)
+                    pull = tau * tau / (2.0 * (ktab[ka, KC.G] + ktab[kb, KC.G]))
+                    kg = (abs(sig) + 2.0 * tau + pull) * S / r
                     for a in range(3):
                         bl[si, a, a] += kg
                         bl[sj, a, a] -= kg
@@ -410,9 +414,7 @@ def _build_rows(SHEAR, EXPLICIT, AVERAGED, BENDING, CONTACT):
                         # slip levers from i's and j's side
                         q_i = q_a if a_lo == i else r - q_a
                         q_j = r - q_i
-                        kt = ktab[ka, pc + KC.P_GS_R0] * S      # (G_a + G_b) S / r0
-                        if iface:
-                            kt = ktab[ka, pc + KC.P_GSUM] * S / (ktab[ka, KC.A] + ktab[kb, KC.A] + shift[p, 3])
+                        kt = ktab[ka, pc + KC.P_GSUM] * S / r
                         if AVERAGED:
                             # |x + y|² ≤ (1+ε)|x|² + (1+1/ε)|y|²: the spin part y is in kappa
                             kt = (1.0 + eps) * kt
@@ -586,9 +588,7 @@ def _kappa(n, pair_i, pair_j, pos, shift, periodic, iface, kind, ktab, kappa):
         if iface:
             S, q_a = _interface_pair(shift, p, ktab, ka, kind[b], col, r, q_a)
         q_b = r - q_a
-        kt = ktab[ka, col + KC.P_GS_R0] * S           # (G_a + G_b) S / r0
-        if iface:
-            kt = ktab[ka, col + KC.P_GSUM] * S / (ktab[ka, KC.A] + ktab[kind[b], KC.A] + shift[p, 3])
+        kt = ktab[ka, col + KC.P_GSUM] * S / r
         kappa[a] += 2.0 * kt * q_a * q_a
         kappa[b] += 2.0 * kt * q_b * q_b
 

@@ -307,7 +307,7 @@ class System:
                 row = {KC.P_XI_ALPHA: (alpha_q - a_a) / a_a, KC.P_XI_BETA: beta_q / a_a,
                        KC.P_Q_ALPHA: alpha_q, KC.P_Q_BETA: beta_q, KC.P_INV_CSUM: 1.0 / (c_a + c_b),
                        KC.P_AREA: area, KC.P_KR: gsum * area * area / (12.0 * (a_a + a_b)),
-                       KC.P_GSUM: gsum, KC.P_GS_R0: gsum / (a_a + a_b)}
+                       KC.P_GSUM: gsum}
                 for c, value in row.items():
                     ktab[ka, KC.pair_col(kb, c)] = value
         return ktab

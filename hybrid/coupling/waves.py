@@ -222,7 +222,7 @@ def automaton_elastic_energies(system, snap) -> np.ndarray:
     if system.kernels().hist:
         S = np.minimum(kt[ka, KC.AREA], kt[kb, KC.AREA])
         Gs = kt[ka, KC.G] + kt[kb, KC.G]
-        pair = (snap.history[:, :3] ** 2).sum(axis=1) * S * (a_a + a_b) / (2.0 * Gs)   # r0
+        pair = (snap.history[:, :3] ** 2).sum(axis=1) * S * r / (2.0 * Gs)
         pair += (snap.history[:, 3:] ** 2).sum(axis=1) / (2.0 * Gs * S * S / (12.0 * (a_a + a_b)))
         e = e + 0.5 * (np.bincount(pi, pair, n) + np.bincount(pj, pair, n))
     return e

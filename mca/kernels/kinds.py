@@ -25,7 +25,7 @@ NCOL = 16
 # Per kind-pair constants, appended to each kind's row: ktab[ka, PAIR_BASE + kb * NP + P_*].
 # They turn the splits into multiply-adds (no division in the hot loops).
 PAIR_BASE = NCOL
-NP = 9
+NP = 8
 P_XI_ALPHA = 0   # ξ⁰_ab = α + β r: the geometric-split strain of a toward b (−)
 P_XI_BETA = 1    # (1/m)
 P_Q_ALPHA = 2    # q⁰_ab = α_q + β_q r (m)
@@ -34,7 +34,6 @@ P_INV_CSUM = 4   # 1/(c_a + c_b) (m/Pa)
 P_AREA = 5       # pair contact area min(S_a, S_b) (m²); interface bonds carry their own (shift[:, 4])
 P_KR = 6         # bending/torsion stiffness (G_a + G_b) S²/(12 (a_a + a_b)) (N·m)
 P_GSUM = 7       # G_a + G_b (Pa)
-P_GS_R0 = 8      # (G_a + G_b)/r0 with r0 = a_a + a_b the bond's rest length (Pa/m): k_t / S
 
 
 def pair_col(kb: int, c: int) -> int:

@@ -314,19 +314,12 @@ def build_sweep(*, PERIODIC, REST_OFFSET, SHEAR, USE_OMEGA, BENDING, VISC_N, VIS
                             obx = 0.0
                             oby = 0.0
                             obz = 0.0
-                        # τ̇ = −Σ G γ̇ with the shear angles weighted by the lever arms and
-                        # measured on the bond's rest length r0: (G_a + G_b)(r/r0)(ω_ab −
-                        # (q_a ω_a + q_b ω_b)/r) × n = (G_a + G_b) W / r0, W the slip of the
-                        # contact points. For equal automata (q = r/2) at r = r0 this is exactly
+                        # τ̇ = −Σ G γ̇ with the shear angles weighted by the lever arms:
+                        # (G_a + G_b) (ω_ab − (q_a ω_a + q_b ω_b)/r) × n = (G_a + G_b) W / r, W the
+                        # slip of the contact points. For equal automata (q = r/2) this is exactly
                         # −(G_a γ̇_a + G_b γ̇_b) (mca-model §4); for a mixed pair it is the one form
-                        # whose work balances the contact-point torques. On r0 (not the current
-                        # r) the spring k_t = (G_a + G_b) S / r0 is constant, so the stored
-                        # energy |τ|² S r0 / (2 (G_a + G_b)) is its exact potential; with 1/r a
-                        # vibrating lattice pumped energy into it (an FCC impact at 1000 m/s
-                        # gained 1.2e-2 of E0 whatever the step, tests/hybrid/test_hard_cases.py)
-                        gs = ktab[ka, col + KC.P_GS_R0] * r
-                        if REST_OFFSET:   # an interface bond: r0 = a_a + a_b + δ
-                            gs = ktab[ka, col + KC.P_GSUM] * r / (a_a + ktab[kb, KC.A] + shift[p, 3])
+                        # whose work balances the contact-point torques (energy conserved).
+                        gs = ktab[ka, col + KC.P_GSUM]
                         wa = q_a * inv_r
                         wb = q_b * inv_r
                         ux = gs * (wx - wa * oax - wb * obx)
@@ -378,6 +371,18 @@ def build_sweep(*, PERIODIC, REST_OFFSET, SHEAR, USE_OMEGA, BENDING, VISC_N, VIS
                         hist_out[p, 0] = taux
                         hist_out[p, 1] = tauy
                         hist_out[p, 2] = tauz
+                        # the spring's energy |τ|² S r / (2 (G_a + G_b)) (τ = −(G_a + G_b) × the
+                        # shear angle) grows with r at a fixed angle: the pull −∂U/∂r =
+                        # −S |τ|² / (2 (G_a + G_b)) along n on b makes the law conservative.
+                        # Without it a vibrating lattice pumped energy into the spring (two
+                        # FCC blocks after a 1000 m/s impact: +1.2e-2 of E0 whatever the
+                        # step, tests/hybrid/test_hard_cases.py)
+                        pull = -(taux * taux + tauy * tauy + tauz * tauz) * S / (2.0 * gs)
+                        if WEIGHTS:
+                            pull *= w_p
+                        Fx += pull * nx
+                        Fy += pull * ny
+                        Fz += pull * nz
                         if VISC_T:
                             eta_t = 0.5 * (ktab[ka, KC.ETA_T] + ktab[kb, KC.ETA_T])
                             # W = Δv_t − (q_a ω_a + q_b ω_b) × n  (slip rate of the contact points)

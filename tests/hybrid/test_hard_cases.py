@@ -29,18 +29,18 @@ from mca.materials import STEEL
 
 # ---------------------------------------------------------------- 3. impacts
 @pytest.mark.parametrize("speed, packing, bound", [
-    (500.0, "sc", 2.2e-3), (1000.0, "sc", 2.2e-3), (500.0, "fcc", 2e-3),
-    (1000.0, "fcc", 2e-3)])
+    (500.0, "sc", 2.2e-3), (1000.0, "sc", 2.2e-3), (500.0, "fcc", 6e-4),
+    (1000.0, "fcc", 6e-4)])
 def test_impact_peak_energy_error(speed, packing, bound):
     """Two 5³-automata steel blocks head-on at 500 and 1000 m/s (impact strain V/(2 c_P) =
     0.04 and 0.08), dt = dt_stable/4 or the kinematic limit: the peak of (E +
     dissipated)/E0 − 1 (E = kinetic + elastic incl. contact springs) stays small, the final
     balance too, momentum is conserved to round-off and the blocks rebound. Measured peak
-    (final): sc 7.3e-4 (2.8e-4) / 7.9e-4 (5.6e-4), fcc 0 (−3.9e-4) / 0 (−6.1e-4).
-    Regression: with the tangential spring measured on the current length r (k_t =
-    (G_a + G_b) S / r) the FCC blocks' vibrating lattices gained energy after the contact had
-    ended, whatever the step: 1000 m/s peak 1.10e-2 (final 1.07e-2), 500 m/s 1.33e-3; on the
-    rest length r0 (mca/kernels/sweep.py) the spring has an exact potential."""
+    (final): sc 7.4e-4 (2.9e-4) / 8.1e-4 (5.8e-4), fcc 0 (−1.9e-4) / 0 (−2.0e-4).
+    Regression: without the normal pull of the linked pairs' tangential spring (its energy
+    |τ|² S r / (2 (G_a + G_b)) depends on r at a fixed shear angle, mca/kernels/sweep.py)
+    the FCC blocks' vibrating lattices gained energy after the contact had ended, whatever
+    the step: 1000 m/s peak 1.10e-2 (final 1.07e-2), 500 m/s 1.33e-3."""
     r = run_impact(speed, STEEL, packing, size=4)
     print(f"{speed} m/s {packing}: peak {r.peak_total_rel - 1:.2e}, final {r.final_total_rel - 1:.2e}, "
           f"rebound {r.rebound_ratio:.3f}, momentum {r.momentum_error:.1e}")
@@ -52,12 +52,12 @@ def test_impact_peak_energy_error(speed, packing, bound):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("speed, packing, bound", [
-    (500.0, "fcc", 1.5e-3), (1000.0, "sc", 1.3e-3),
+    (500.0, "fcc", 3e-4), (1000.0, "sc", 1.3e-3),
     (1000.0, "fcc", 5e-3)])
 def test_impact_peak_energy_error_default_blocks(speed, packing, bound):
     """The same with 9³ automata per block (`hybrid lab impact` default size 8). Measured
-    peak (final): fcc 500 m/s 0 (−3.2e-4), sc 1000 m/s 4.2e-4 (2.9e-4), fcc 1000 m/s 3.3e-3
-    (3.3e-3); with k_t on the current length fcc 1000 m/s was 1.0e-2."""
+    peak (final): fcc 500 m/s 0 (−9.0e-5), sc 1000 m/s 4.4e-4 (3.1e-4), fcc 1000 m/s 3.6e-3
+    (3.5e-3); without the tangential spring's pull fcc 1000 m/s was 1.0e-2."""
     r = run_impact(speed, STEEL, packing, size=8)
     print(f"{speed} m/s {packing} size 8: peak {r.peak_total_rel - 1:.2e}, final {r.final_total_rel - 1:.2e}")
     assert r.separated and r.rebound_ratio > 0

@@ -82,9 +82,11 @@ def test_resume_refuses_a_checkpoint_of_another_scene(tmp_path, monkeypatch):
 def test_drive_work_balances_the_energy_change_to_second_order(tmp_path):
     """E_kin + E_el + dissipated − E_start against the drive's work W = Σ R·v·dt from the
     recorded reactions: booked independently (the engine's energy evaluation vs the
-    reaction monitor), they differ by the integrator's O(dt²) error. Measured over 1 ns of
-    frictionless sliding: |balance| / energy scale 9.8e-4 at dt = 0.5 of the stable step,
-    2.3e-4 at 0.25 (ratio 4.2: second order)."""
+    reaction monitor), they differ by the integrator's error, at least O(dt²). Measured over
+    1 ns of frictionless sliding: |balance| / energy scale 4.1e-4 at dt = 0.5 of the stable
+    step, 1.6e-5 at 0.25 (ratio 27). (Without the normal pull of the linked pairs'
+    tangential spring, whose law then had an energy source of its own: 9.8e-4 and 2.3e-4,
+    ratio 4.2.)"""
     errors = []
     for factor in (0.5, 0.25):
         scene = _mini(duration=1e-9, steps_per_chunk=500, extra=f"dt_factor = {factor}\n")
@@ -94,8 +96,9 @@ def test_drive_work_balances_the_energy_change_to_second_order(tmp_path):
         scale = max(abs(work), np.max(np.abs(rec[:, 1]) + np.abs(rec[:, 2])))
         assert work > 0                               # the drive pushes the tip through the lattice
         errors.append(abs(balance) / scale)
-    assert errors[0] < 3e-3, errors
-    assert 3.0 < errors[0] / errors[1] < 6.0, errors
+    print(f"balance / scale at dt factors 0.5, 0.25: {errors[0]:.2e}, {errors[1]:.2e}")
+    assert errors[0] < 1.2e-3 and errors[1] < 5e-5, errors
+    assert errors[0] / errors[1] > 3.0, errors        # at least second order
 
 
 def _check_results_folder(folder, summary):

@@ -32,3 +32,17 @@ def rng():
 
 
 SOFT = Material.from_E_nu(70e9, 0.33, 2700.0, name="aluminium")
+
+
+def project_history_on_previous_axes(system, dt=None):
+    """Put the stored tangential stresses of a hand-made mid-run state where the step
+    keeps them: in the tangent plane of each pair's axis at t_{n-1}, x_j − x_i − dt Δv
+    (mca/kernels/sweep.py carries τ from that plane by an exact rotation written for vectors
+    in it). Random τ with a normal part are no state of a run."""
+    dt = system.dt if dt is None else dt
+    i, j = system.pair_i, system.pair_j
+    x, v = system.positions, system.half_step_velocities
+    axis = x[j] - x[i] - dt * (v[j] - v[i])
+    axis /= np.linalg.norm(axis, axis=1)[:, None]
+    tau = system.history[:, :3]
+    tau -= np.einsum("pk,pk->p", tau, axis)[:, None] * axis

@@ -86,8 +86,7 @@ def shear_and_bending_energy(x, x_ref, theta, pair_i, pair_j, t, bending=True):
     slip = du_t - np.cross(q_i[:, None] * theta[pair_i] + q_j[:, None] * theta[pair_j], n)
     g_sum = t["G"][pair_i] + t["G"][pair_j]
     S = np.minimum(t["S"][pair_i], t["S"][pair_j])
-    r0 = t["a"][pair_i] + t["a"][pair_j]          # the spring k_t = (G_a + G_b) S / r0
-    e_t = float((S * g_sum * (slip ** 2).sum(axis=1) / (2 * r0)).sum())
+    e_t = float((S * g_sum * (slip ** 2).sum(axis=1) / (2 * r)).sum())
     e_b = 0.0
     if bending:
         k_r = g_sum * S * S / (12 * (t["a"][pair_i] + t["a"][pair_j]))

@@ -10,7 +10,7 @@ blocks, one per thread, with the block-boundary automata finished afterwards):
 """
 import numpy as np
 import pytest
-from conftest import D, SOFT
+from conftest import D, SOFT, project_history_on_previous_axes
 
 from mca import reference
 from mca.materials import STEEL, Material
@@ -35,6 +35,7 @@ def _start(s, seed=7):
     s.history[:, 3:] = 1e-3 * rng.standard_normal((s.n_pairs, 3))
     s._history_current = False   # a mid-run state: the history is at t_{n-1}
     s.set_dt(0.3 * s.stable_dt())
+    project_history_on_previous_axes(s)
 
 
 def _blocks(s, n_blocks):

@@ -63,7 +63,7 @@ def _run(mode, dt1, n1, dt2, n2, omega, axis):
 @pytest.mark.parametrize("mode,axis", [("axial", 0), ("transverse", 1)])
 def test_two_step_sizes_follow_the_analytic_oscillator_to_second_order(mode, axis):
     s = _pair(mode)
-    # transverse: the tangential spring k_t = (G_a + G_b) S / r0 on the slip (mca-model §4)
+    # transverse: the tangential spring k_t = (G_a + G_b) S / r on the slip (mca-model §4)
     k = _axial_stiffness(s) if axis == 0 else 2.0 * STEEL.G * D * D / D
     omega = np.sqrt(2.0 * k / s.mass[0])
     period = 2 * np.pi / omega

@@ -14,7 +14,7 @@ Reproduced:
 import tracemalloc
 
 import numpy as np
-from conftest import D, SOFT
+from conftest import D, SOFT, project_history_on_previous_axes
 
 from mca import reference
 from mca.materials import STEEL
@@ -38,6 +38,7 @@ def _start(s, seed=7):
     s.history[:, 3:] = 1e-3 * rng.standard_normal((s.n_pairs, 3))
     s._history_current = False
     s.set_dt(0.3 * s.stable_dt())
+    project_history_on_previous_axes(s)
 
 
 def _close(a, b, scale):

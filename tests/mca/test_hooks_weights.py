@@ -14,7 +14,7 @@ Reproduced:
 """
 import numpy as np
 import pytest
-from conftest import D
+from conftest import D, project_history_on_previous_axes
 
 from mca import reference
 from mca.materials import STEEL
@@ -204,6 +204,7 @@ def test_weighted_kernels_match_the_numpy_reference(rng):
     s.history[:, 3:] = 1e-3 * rng.standard_normal((s.n_pairs, 3))
     s._history_current = False
     s.set_dt(0.3 * s.stable_dt())
+    project_history_on_previous_axes(s)
     f, t, h = reference.forces(s, s.positions, s.half_step_velocities,
                                s.angular_velocities.copy(), s.history, s.dt)
     snap = s.evaluate()

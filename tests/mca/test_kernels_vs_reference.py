@@ -2,7 +2,7 @@
 for every rotation mode, with viscosity, and for a two-material composite."""
 import numpy as np
 import pytest
-from conftest import D, SOFT
+from conftest import D, SOFT, project_history_on_previous_axes
 
 from mca import reference
 from mca.materials import STEEL, Material
@@ -16,14 +16,8 @@ def _perturbed(system, rng, dt):
     system.positions[:] += 1e-3 * D * rng.standard_normal((n, 3))
     system.half_step_velocities[:] = rng.standard_normal((n, 3))
     system.angular_velocities[:] = rng.standard_normal((n, 3)) / D
-    tau = 1e6 * rng.standard_normal((system.n_pairs, 3))
-    # a stored tangential stress lies in the tangent plane of its pair's axis at t_{n-1}
-    # (the states the step produces; its carry is written for them): x_j − x_i − dt Δv
-    i, j = system.pair_i, system.pair_j
-    x, v = system.positions, system.half_step_velocities
-    axis = x[j] - x[i] - dt * (v[j] - v[i])
-    axis /= np.linalg.norm(axis, axis=1)[:, None]
-    system.history[:, :3] = tau - np.einsum("pk,pk->p", tau, axis)[:, None] * axis
+    system.history[:, :3] = 1e6 * rng.standard_normal((system.n_pairs, 3))
+    project_history_on_previous_axes(system, dt)
     system.history[:, 3:] = 1e-3 * rng.standard_normal((system.n_pairs, 3))
     system.set_dt(dt)
     system._history_current = False  # a mid-run state: the history is at t_{n-1}

@@ -39,11 +39,11 @@ from mca.system import Body, System
 
 
 # ---------------------------------------------------------------- 1. long-run drift
-def _vibrating_block(amplitude):
+def _vibrating_block(amplitude, factor=0.5):
     """SC steel block of 5³ automata (d = 1 mm), explicit rotation, a smooth shear and
     spin field of ``amplitude`` m/s (strain ≈ amplitude / v_S), no net momentum."""
     s = block("sc", 4, rotation="explicit", parallel=False)
-    s.set_dt(0.5 * s.stable_dt())
+    s.set_dt(factor * s.stable_dt())
     x = s.positions
     L = 4 * D
     s.half_step_velocities[:, 0] = amplitude * np.sin(np.pi * x[:, 1] / L)
@@ -66,12 +66,12 @@ def conserved_energy(s):
     return kinetic + elastic
 
 
-def energy_drift(steps, amplitude=5.0, every=50):
+def energy_drift(steps, amplitude=5.0, every=50, factor=0.5):
     """(drift, slope per step, spread) of E/E0 − 1 (E: conserved_energy) sampled every
     ``every`` steps: the drift is the least-squares slope times ``steps`` (the bounded
     fluctuation, ``spread`` its standard deviation, averages out of it; a secular growth
     does not)."""
-    s = _vibrating_block(amplitude)
+    s = _vibrating_block(amplitude, factor)
     s.advance(every)
     e0 = conserved_energy(s)
     rel = []
@@ -90,27 +90,38 @@ def test_energy_drift_over_1e5_steps_with_explicit_rotation():
     growth of this block's energy (5 m/s, strain ≈ 5/v_S = 1.6e-3) over 10⁵ steps:
     the histories carried by a projection, a twist and the increment in that order (not
     time-reversible): +8.9e-3, accelerating (2.7e-2 in 2·10⁵; at 1 m/s +2.6e-2 in 10⁶, +41 %
-    in 4·10⁶); carried reversibly but with the spring on the current length, k_t =
-    (G_a + G_b) S / r, which has no potential (the lattice vibration pumps it): +8.2e-4.
-    Now (reversible carry, k_t on the rest length r0): drift 8.6e-5, spread 7.8e-5."""
+    in 4·10⁶); carried reversibly but without the normal pull of the spring (its energy
+    |τ|² S r / (2 (G_a + G_b)) depends on r at a fixed angle; the lattice vibration pumped
+    it): +8.2e-4. Now: drift −8.9e-5, spread 3.3e-5."""
     drift, slope, spread = energy_drift(100_000)
     print(f"drift over 1e5 steps {drift:.2e} (slope {slope:.2e}/step), spread {spread:.2e}")
-    assert abs(drift) < 2.6e-4
-    assert spread < 2.4e-4
+    assert abs(drift) < 2.7e-4
+    assert spread < 1e-4
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("amplitude, bound", [(1.0, 9e-4), (5.0, 0.04)])
+@pytest.mark.parametrize("amplitude, bound", [(1.0, 9e-4), (5.0, 0.02)])
 def test_energy_drift_over_1e6_steps_with_explicit_rotation(amplitude, bound):
-    """10⁶ steps. Measured drift: 1 m/s 2.9e-4 (slope 2.9e-10/step; the old carry:
-    2.6e-2), 5 m/s 1.5e-2 (slope 1.5e-8/step, spread 4.6e-3). The drift grows faster than
-    the steps (10⁵: 8.2e-4, 2·10⁵: 2.8e-3, 10⁶: 1.5e-2 at 5 m/s, ∝ N^1.6), not like a
-    random walk of the 10⁵-step fluctuation (that would give ~1.3e-3): a residual secular
-    growth, ∝ amplitude² and falling faster than dt² (see the fast test)."""
+    """10⁶ steps at dt_stable/2. Measured drift: 1 m/s 3.1e-4 (slope 3.1e-10/step), 5 m/s
+    6.6e-3 (spread 2.0e-3), growing faster than the steps (5 m/s: 8.9e-5 in 10⁵). With its
+    normal pull the linked pairs' law conserves energy in continuous time; what is left is
+    the step's, and it falls steeply with dt (next test). (Without the pull: 2.9e-4 and
+    1.5e-2.)"""
     drift, slope, spread = energy_drift(1_000_000, amplitude)
     print(f"{amplitude} m/s: drift over 1e6 steps {drift:.2e} (slope {slope:.2e}/step), "
           f"spread {spread:.2e}")
     assert abs(drift) < bound
+
+
+@pytest.mark.slow
+def test_long_run_drift_is_a_step_error():
+    """The same physical time (3·10⁵ steps of dt_stable/2) at half the step: the drift
+    falls from 8.2e-4 to 8.7e-5 (×9.4, about dt^3.2) — a step error, not an energy
+    source of the model. Bound: at least ×5."""
+    coarse = energy_drift(300_000, every=50, factor=0.5)[0]
+    fine = energy_drift(600_000, every=100, factor=0.25)[0]
+    print(f"drift at dt_stable/2 {coarse:.2e}, at dt_stable/4 {fine:.2e}")
+    assert abs(coarse) > 5 * abs(fine)
 
 
 # ---------------------------------------------------------------- 2. stiff contrast
@@ -245,13 +256,13 @@ def crack_cascade(load=0.9, steps=1500, every=10):
 
 
 def test_bond_breaking_cascade_balances_energy_and_nothing_flies_off():
-    """The plate loses 140 of its 2279 bonds over 19 checks (steps 10 to 1370), 0.34 of E0
+    """The plate loses 158 of its 2279 bonds over 23 checks (steps 10 to 1080), 0.36 of E0
     going into fracture; the balance kinetic + elastic + dissipated + fracture stays within
-    1 % of E0 (measured 4.4e-3: the energy a bond held when it broke leaves as fracture
+    1 % of E0 (measured 4.7e-3: the energy a bond held when it broke leaves as fracture
     energy, none is created), and no automaton gets much faster than a free face releasing
-    the strength in one dimension, 2σ_s/(ρ v_P) = 43 m/s: measured 38 m/s (48 m/s with
-    another crack path, 1.11×: the crack tip focuses the release in 3D), bound 1.5× —
-    energy created at a break would launch automata at km/s."""
+    the strength in one dimension, 2σ_s/(ρ v_P) = 43 m/s: measured 48 m/s (1.11×: the
+    crack tip focuses the release in 3D), bound 1.5× — energy created at a break would
+    launch automata at km/s."""
     dev, vmax, s = crack_cascade()
     log = s.broken_bonds_log
     active = log[log[:, 2] > 0]
