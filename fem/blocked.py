@@ -18,6 +18,10 @@ repeated runs; design/dolfinx-0.5-notes.md §3 for the context):
   compare-and-select per access; the gather of 24 node values went 9.3 -> 6.9 ns/cell.
   Flat (1-D) views of all arrays (cells included: another 4-6 % of the step) make the
   addresses ``3 n + k`` shift-adds instead of multiplies by runtime strides.
+* The stress increment turned by the half rotation (``midpoint_jaumann``) costs a second
+  rotation and a square root per cell; the loop stays vectorised (same vector width),
+  fused kernel 57 -> 68 ns/cell (18 000 cells, medians of 7 alternating rounds on a
+  2-core machine shared at load ~5: the size of the change is uncertain, its sign not).
 
 Arrays as in fem/kernels.py: ``cells`` (nc, 4) int32 (any integer type), ``x`` (nn, 3)
 current positions X + u^{n+1} (m), ``v`` (nn, 3) v^{n+1/2} (m/s), ``sigma`` (nc, 6)
@@ -100,12 +104,73 @@ def _scatter(cf, ff, sf, S, F, first, nb, store_stress):
 
 
 @njit(inline="always", **JIT)
+def _half_rotation(a0, a1, a2):
+    """The rotation halfway along the Cayley rotation ``Q = (I - A)^-1 (I + A)`` of the
+    skew ``A`` with axial vector ``a``: ``Q_h`` with ``Q_h Q_h = Q`` (9 entries, row-major).
+
+    Q turns by ``theta`` with ``tan(theta/2) = |a|``; with ``g = cos(theta/2) =
+    1/sqrt(1 + |a|^2)``, Rodrigues' formula for theta/2 is ``Q_h = I + g A + g^2/(1+g) A^2``
+    (``g A`` = sin(theta/2) times the unit axis, ``g^2/(1+g) |a|^2 = 1 - cos(theta/2)``)."""
+    g = 1.0 / np.sqrt(1.0 + a0 * a0 + a1 * a1 + a2 * a2)
+    g2 = g * g / (1.0 + g)
+    return (1.0 - g2 * (a1 * a1 + a2 * a2), -g * a2 + g2 * a0 * a1, g * a1 + g2 * a0 * a2,
+            g * a2 + g2 * a0 * a1, 1.0 - g2 * (a0 * a0 + a2 * a2), -g * a0 + g2 * a1 * a2,
+            -g * a1 + g2 * a0 * a2, g * a0 + g2 * a1 * a2, 1.0 - g2 * (a0 * a0 + a1 * a1))
+
+
+@njit(inline="always", **JIT)
+def _rotate_sym(q00, q01, q02, q10, q11, q12, q20, q21, q22, sxx, syy, szz, syz, sxz, sxy):
+    """``Q S Q^T`` of a symmetric S (Voigt xx yy zz yz xz xy in and out)."""
+    t00 = q00 * sxx + q01 * sxy + q02 * sxz
+    t01 = q00 * sxy + q01 * syy + q02 * syz
+    t02 = q00 * sxz + q01 * syz + q02 * szz
+    t10 = q10 * sxx + q11 * sxy + q12 * sxz
+    t11 = q10 * sxy + q11 * syy + q12 * syz
+    t12 = q10 * sxz + q11 * syz + q12 * szz
+    t20 = q20 * sxx + q21 * sxy + q22 * sxz
+    t21 = q20 * sxy + q21 * syy + q22 * syz
+    t22 = q20 * sxz + q21 * syz + q22 * szz
+    return (t00 * q00 + t01 * q01 + t02 * q02,
+            t10 * q10 + t11 * q11 + t12 * q12,
+            t20 * q20 + t21 * q21 + t22 * q22,
+            t10 * q20 + t11 * q21 + t12 * q22,
+            t00 * q20 + t01 * q21 + t02 * q22,
+            t00 * q10 + t01 * q11 + t02 * q12)
+
+
+@njit(inline="always", **JIT)
+def midpoint_jaumann(sxx, syy, szz, syz, sxz, sxy, l00, l01, l02, l10, l11, l12, l20, l21, l22,
+                     hw, ldt, m1, m2):
+    """Hughes-Winget step of one stress with the increment in the frame it was measured in:
+    ``sigma <- Q_h (Q_h sigma Q_h^T + dt C:D) Q_h^T``, ``Q_h Q_h = Q`` the Cayley rotation
+    of ``dt/2 W`` (L the mid-step velocity gradient, 1/s; ``hw`` = dt/4, 0 drops the
+    rotation; ``ldt, m1, m2`` = lambda dt, mu dt, 2 mu dt in Pa s).
+
+    ``dt C:D`` is the strain increment of the mid-step configuration: turned by the second
+    half rotation it lands in the end configuration with the stress of the step's start
+    (turned by all of Q), where the forces are taken. Adding it unturned (``Q sigma Q^T +
+    dt C:D``) leaves every increment, hence the whole stress, half a rotation increment
+    behind the material: under a spin Omega the forces then carry a skew-symmetric
+    (circulatory) stiffness of relative size Omega dt / 2 that feeds the high modes of a
+    spinning body (energy growth per turn independent of Omega, rising with omega dt) and
+    makes the co-rotated stress only first-order accurate."""
+    q00, q01, q02, q10, q11, q12, q20, q21, q22 = _half_rotation(
+        hw * (l21 - l12), hw * (l02 - l20), hw * (l10 - l01))
+    sxx, syy, szz, syz, sxz, sxy = _rotate_sym(q00, q01, q02, q10, q11, q12, q20, q21, q22,
+                                               sxx, syy, szz, syz, sxz, sxy)
+    dl = ldt * (l00 + l11 + l22)
+    return _rotate_sym(q00, q01, q02, q10, q11, q12, q20, q21, q22,
+                       sxx + dl + m2 * l00, syy + dl + m2 * l11, szz + dl + m2 * l22,
+                       syz + m1 * (l12 + l21), sxz + m1 * (l02 + l20), sxy + m1 * (l01 + l10))
+
+
+@njit(inline="always", **JIT)
 def _cell_stress(E1x, E1y, E1z, E2x, E2y, E2z, E3x, E3y, E3z, d1x, d1y, d1z, d2x, d2y, d2z,
                  d3x, d3y, d3z, sxx, syy, szz, syz, sxz, sxy, h, hw, ldt, m1, m2):
     """Mid-step gradient and Hughes-Winget update of one cell (inlined into the loops).
 
     Returns ``(det, sxx, syy, szz, syz, sxz, sxy)``: the mid-step ``6 V`` (signed, m^3) and
-    the new stress (Pa). ``kernels.objective_stress_update`` written out: a call that
+    the new stress (Pa). Everything inlined (``midpoint_jaumann`` too): a call that
     LLVM does not inline stops the vectoriser; numba's IR inlining here does not."""
     # mid-step edges e_a = E_a - dt/2 dv_a; grad phi_a = c_a / det
     e1x, e1y, e1z = E1x - h * d1x, E1y - h * d1y, E1z - h * d1z
@@ -129,37 +194,9 @@ def _cell_stress(E1x, E1y, E1z, E2x, E2y, E2z, E3x, E3y, E3z, d1x, d1y, d1z, d2x
     l20 = d1z * c1x + d2z * c2x + d3z * c3x
     l21 = d1z * c1y + d2z * c2y + d3z * c3y
     l22 = d1z * c1z + d2z * c2z + d3z * c3z
-    # Q = Cayley transform of dt/2 W (hw = 0 drops it), sigma <- Q sigma Q^T + dt C:D
-    a0 = hw * (l21 - l12)
-    a1 = hw * (l02 - l20)
-    a2 = hw * (l10 - l01)
-    k = 2.0 / (1.0 + a0 * a0 + a1 * a1 + a2 * a2)
-    q00 = 1.0 - k * (a1 * a1 + a2 * a2)
-    q11 = 1.0 - k * (a0 * a0 + a2 * a2)
-    q22 = 1.0 - k * (a0 * a0 + a1 * a1)
-    q01 = k * (-a2 + a0 * a1)
-    q10 = k * (a2 + a0 * a1)
-    q02 = k * (a1 + a0 * a2)
-    q20 = k * (-a1 + a0 * a2)
-    q12 = k * (-a0 + a1 * a2)
-    q21 = k * (a0 + a1 * a2)
-    t00 = q00 * sxx + q01 * sxy + q02 * sxz
-    t01 = q00 * sxy + q01 * syy + q02 * syz
-    t02 = q00 * sxz + q01 * syz + q02 * szz
-    t10 = q10 * sxx + q11 * sxy + q12 * sxz
-    t11 = q10 * sxy + q11 * syy + q12 * syz
-    t12 = q10 * sxz + q11 * syz + q12 * szz
-    t20 = q20 * sxx + q21 * sxy + q22 * sxz
-    t21 = q20 * sxy + q21 * syy + q22 * syz
-    t22 = q20 * sxz + q21 * syz + q22 * szz
-    dl = ldt * (l00 + l11 + l22)
-    return (det,
-            t00 * q00 + t01 * q01 + t02 * q02 + dl + m2 * l00,
-            t10 * q10 + t11 * q11 + t12 * q12 + dl + m2 * l11,
-            t20 * q20 + t21 * q21 + t22 * q22 + dl + m2 * l22,
-            t10 * q20 + t11 * q21 + t12 * q22 + m1 * (l12 + l21),
-            t00 * q20 + t01 * q21 + t02 * q22 + m1 * (l02 + l20),
-            t00 * q10 + t01 * q11 + t02 * q12 + m1 * (l01 + l10))
+    sxx, syy, szz, syz, sxz, sxy = midpoint_jaumann(sxx, syy, szz, syz, sxz, sxy, l00, l01, l02,
+                                                    l10, l11, l12, l20, l21, l22, hw, ldt, m1, m2)
+    return det, sxx, syy, szz, syz, sxz, sxy
 
 
 @njit(inline="always", **JIT)

@@ -4,8 +4,9 @@ Two internal-force paths:
 
 * ``hypoelastic`` — Cauchy stress per cell (one quadrature point, exact for P1), updated each
   step with the Jaumann rate in an updated-Lagrangian geometry (gradients on the mid-step
-  configuration, forces on the current one; see fem/kernels.py). Finite rigid rotations
-  are exact, so it is the path for pre-stress, large rotation or large strain.
+  configuration, their stress increment turned with the stress to the current one, where
+  the forces are; see fem/kernels.py). Finite rigid rotations are exact and a spinning
+  body keeps its energy, so it is the path for pre-stress, large rotation or large strain.
 * ``linear`` — small strain and small displacement: ``f_int = K u`` with the assembled
   stiffness (PETSc matvec). Cheaper to reason about, and wrong under finite rotation.
 

@@ -13,9 +13,15 @@ temporaries cost ~600 ns per point, scalar code ~15-20 ns. Arrays, all float64 u
 Stress update (hypoelastic, Jaumann rate, incrementally objective): the velocity gradient
 ``L = dv/dx`` is taken on the mid-step configuration ``x = X + u^{n+1} - dt/2 v^{n+1/2}``;
 for a rigid rotation this makes ``D = sym L`` exactly zero and the Hughes–Winget rotation
-``Q = (I - dt/2 W)^-1 (I + dt/2 W)`` exactly the increment of rotation, so
-``sigma <- Q sigma Q^T + dt C:D`` rotates stress without changing its invariants
-(Hughes & Winget 1980, IJNME 15:1862; Belytschko et al., *Nonlinear FE*, §5.9).
+``Q = (I - dt/2 W)^-1 (I + dt/2 W)`` exactly the increment of rotation, so the update
+rotates stress without changing its invariants (Hughes & Winget 1980, IJNME 15:1862;
+Belytschko et al., *Nonlinear FE*, §5.9). The increment ``dt C:D``, measured on the
+mid-step configuration, is turned by the second half ``Q_h`` of the rotation (``Q_h Q_h =
+Q``) to the end configuration, where the stress of the step's start (turned by Q) and the
+forces are: ``sigma <- Q_h (Q_h sigma Q_h^T + dt C:D) Q_h^T``. (``Q sigma Q^T + dt C:D``,
+the increment unturned, leaves the stress half a rotation increment behind the material:
+first-order co-rotated stress, and under a spin a circulatory stiffness that pumps energy
+into the high modes; fem.blocked.midpoint_jaumann.)
 """
 from __future__ import annotations
 
@@ -95,49 +101,14 @@ def objective_stress_update(sxx, syy, szz, syz, sxz, sxy, l00, l01, l02, l10, l1
                             l22, h, dt, lmbda, mu, jaumann):
     """One hypoelastic stress increment (Pa) from the velocity gradient l (1/s) over dt.
 
-    With ``jaumann`` the stress is first turned by the Cayley transform of dt/2 W
-    (Hughes–Winget, exactly orthogonal), then σ += dt C:D (λ, μ in Pa); ``h`` = dt/2.
-    Returns the six components (xx, yy, zz, yz, xz, xy).
+    With ``jaumann`` the stress is turned by the Cayley transform Q of dt/2 W (Hughes–Winget,
+    exactly orthogonal) and the increment dt C:D (λ, μ in Pa) by the second half of it:
+    ``Q_h (Q_h σ Q_h^T + dt C:D) Q_h^T`` (fem.blocked.midpoint_jaumann, which says why);
+    ``h`` = dt/2. Returns the six components (xx, yy, zz, yz, xz, xy).
     """
-    if jaumann:
-        # A = dt/2 W (skew), axial vector a: A = [[0,-a2,a1],[a2,0,-a0],[-a1,a0,0]]
-        a0 = h * 0.5 * (l21 - l12)
-        a1 = h * 0.5 * (l02 - l20)
-        a2 = h * 0.5 * (l10 - l01)
-        # Cayley transform: Q = (I-A)^-1 (I+A) = I + 2/(1+|a|^2) (A + A^2), orthogonal
-        k = 2.0 / (1.0 + a0 * a0 + a1 * a1 + a2 * a2)
-        q00 = 1.0 - k * (a1 * a1 + a2 * a2)
-        q11 = 1.0 - k * (a0 * a0 + a2 * a2)
-        q22 = 1.0 - k * (a0 * a0 + a1 * a1)
-        q01 = k * (-a2 + a0 * a1)
-        q10 = k * (a2 + a0 * a1)
-        q02 = k * (a1 + a0 * a2)
-        q20 = k * (-a1 + a0 * a2)
-        q12 = k * (-a0 + a1 * a2)
-        q21 = k * (a0 + a1 * a2)
-        # T = Q S
-        t00 = q00 * sxx + q01 * sxy + q02 * sxz
-        t01 = q00 * sxy + q01 * syy + q02 * syz
-        t02 = q00 * sxz + q01 * syz + q02 * szz
-        t10 = q10 * sxx + q11 * sxy + q12 * sxz
-        t11 = q10 * sxy + q11 * syy + q12 * syz
-        t12 = q10 * sxz + q11 * syz + q12 * szz
-        t20 = q20 * sxx + q21 * sxy + q22 * sxz
-        t21 = q20 * sxy + q21 * syy + q22 * syz
-        t22 = q20 * sxz + q21 * syz + q22 * szz
-        # S' = T Q^T (symmetric: six components)
-        sxx = t00 * q00 + t01 * q01 + t02 * q02
-        syy = t10 * q10 + t11 * q11 + t12 * q12
-        szz = t20 * q20 + t21 * q21 + t22 * q22
-        syz = t10 * q20 + t11 * q21 + t12 * q22
-        sxz = t00 * q20 + t01 * q21 + t02 * q22
-        sxy = t00 * q10 + t01 * q11 + t02 * q12
-    # + dt C:D
-    dl = lmbda * dt * (l00 + l11 + l22)
-    m2 = 2.0 * mu * dt
-    m1 = mu * dt
-    return (sxx + dl + m2 * l00, syy + dl + m2 * l11, szz + dl + m2 * l22,
-            syz + m1 * (l12 + l21), sxz + m1 * (l02 + l20), sxy + m1 * (l01 + l10))
+    return _blocked.midpoint_jaumann(sxx, syy, szz, syz, sxz, sxy, l00, l01, l02, l10, l11, l12,
+                                     l20, l21, l22, 0.5 * h if jaumann else 0.0, lmbda * dt,
+                                     mu * dt, 2.0 * mu * dt)
 
 
 @njit(**JIT)

@@ -15,7 +15,12 @@ from fem.explicit import _tensor, _voigt
 
 
 def jaumann_update_numpy(sigma6, L, dt, lmbda, mu, jaumann=True):
-    """Hughes–Winget update ``Q sigma Q^T + dt C:D`` in numpy.
+    """Hughes–Winget update ``Q_h (Q_h sigma Q_h^T + dt C:D) Q_h^T`` in numpy.
+
+    ``Q = (I - dt/2 W)^-1 (I + dt/2 W)`` turns by theta with ``tan(theta/2) = |dt/2 w|``;
+    ``Q_h``, the Cayley transform of the same skew scaled to ``tan(theta/4)``, is its half
+    (``Q_h Q_h = Q``): the increment, measured on the mid-step configuration, is turned by
+    the second half to the end configuration (fem/kernels.py).
 
     Args:
         sigma6: (nc, 6) stress (Pa), Voigt xx yy zz yz xz xy. L: (nc, 3, 3) velocity
@@ -27,13 +32,17 @@ def jaumann_update_numpy(sigma6, L, dt, lmbda, mu, jaumann=True):
     D = 0.5 * (L + L.transpose(0, 2, 1))
     W = 0.5 * (L - L.transpose(0, 2, 1))
     S = _tensor(sigma6)
-    if jaumann:
-        eye = np.eye(3)
-        Q = np.linalg.solve(eye - 0.5 * dt * W, eye + 0.5 * dt * W)
-        S = Q @ S @ Q.transpose(0, 2, 1)
     trD = np.trace(D, axis1=1, axis2=2)
-    S = S + dt * (lmbda * trD[:, None, None] * np.eye(3) + 2.0 * mu * D)
-    return _voigt(S)
+    dS = dt * (lmbda * trD[:, None, None] * np.eye(3) + 2.0 * mu * D)
+    if not jaumann:
+        return _voigt(S + dS)
+    eye = np.eye(3)
+    A = 0.5 * dt * W
+    t = np.sqrt(0.5 * np.einsum("kij,kij->k", A, A))          # |a| = tan(theta/2)
+    Ah = A * (1.0 / (1.0 + np.sqrt(1.0 + t * t)))[:, None, None]   # tan(theta/4)
+    Qh = np.linalg.solve(eye - Ah, eye + Ah)
+    QhT = Qh.transpose(0, 2, 1)
+    return _voigt(Qh @ (Qh @ S @ QhT + dS) @ QhT)
 
 
 class FormPath:

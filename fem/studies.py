@@ -230,6 +230,44 @@ def rigid_rotation_errors(total_angle: float, n_steps: int, objective: bool = Tr
     return dict(frame_error=frame_err, invariant_error=float(inv_err), R=R)
 
 
+def rotating_stretch_errors(n_steps: int, total_angle: float = math.pi / 2,
+                            strain: float = 2e-3, axis=(1.0, 2.0, 3.0),
+                            direction=(1.0, 1.0, 2.0)) -> float:
+    """Stretch an unstressed block along ``direction`` while turning it about ``axis``:
+    ``x = R(theta_k) (I + e_k n n) X`` with theta_k and e_k growing linearly to
+    ``total_angle`` (rad) and ``strain`` over ``n_steps`` kinematic steps.
+
+    The spin is rigid (W = dR/dt R^T, the stretch rate ``R n n R^T de/(1+e)`` is
+    symmetric), so the Jaumann rate integrates to ``sigma = R C:(ln(1+e) n n) R^T``
+    (logarithmic strain): the analytic value the update is checked against.
+
+    Returns:
+        max over the steps and cells of |R^T sigma R - C:(ln(1+e) n n)| / max of the
+        latter (co-rotated stress error, dimensionless).
+    """
+    from mpi4py import MPI
+
+    from dolfinx import mesh
+
+    from fem.explicit import STEEL, ExplicitSolver
+
+    msh = mesh.create_box(MPI.COMM_SELF, [np.zeros(3), np.array([0.02, 0.01, 0.01])], [4, 2, 2])
+    solver = ExplicitSolver(msh, STEEL, kinematics="hypoelastic")
+    X = solver.X - solver.X.mean(axis=0)
+    n = np.asarray(direction, float) / np.linalg.norm(direction)
+    N = np.outer(n, n)
+    worst = 0.0
+    for k in range(1, n_steps + 1):
+        R = _rotation(axis, total_angle * k / n_steps)
+        e = strain * k / n_steps
+        solver.kinematic_step((X @ (R @ (np.eye(3) + e * N)).T - X).ravel(), 1e-6)
+        h = math.log1p(e)
+        exact = solver.lmbda * h * np.eye(3) + 2.0 * solver.mu * h * N
+        body = np.einsum("ji,kjl,lm->kim", R, solver.stress(), R)
+        worst = max(worst, float(np.abs(body - exact).max() / np.abs(exact).max()))
+    return worst
+
+
 def _rotation(axis, theta):
     """Rotation matrix by ``theta`` (rad) about ``axis`` (Rodrigues)."""
     a = np.asarray(axis, float)
@@ -297,6 +335,9 @@ def _print_figures() -> None:
             name = ",".join(f"{k}={v}" for k, v in kw.items()) or "objective"
             print(f"rigid rotation {math.degrees(angle):.0f} deg in {n} steps [{name}]: "
                   f"invariants {r['invariant_error']:.2e}, co-rotated stress {r['frame_error']:.2e}")
+    for n in (50, 100, 200):
+        print(f"rotating stretch 90 deg, 0.2 % in {n} steps: co-rotated stress error "
+              f"{rotating_stretch_errors(n):.3e} (second order: /4 per halved step)")
     for kin in ("hypoelastic", "linear"):
         r = energy_drift(kin)
         print(f"energy drift {kin} over {r['steps']} steps ({r['cells']} cells): max "

@@ -3,7 +3,9 @@
 Without damping, central differences conserve ``v^{n-1/2} M v^{n+1/2}/2 + u K u/2`` exactly
 on the linear path; on the hypoelastic path the stored (complementary) energy is a state
 function only to O(strain), so a small drift is physical. The issue's limit is 0.1 % over
-10^4 steps (hypoelastic, strains ~2e-4); the linear path must hold it to round-off.
+10^4 steps (hypoelastic, strains ~2e-4); measured 9.8e-5 (2.5e-4 before the stress
+increment was turned to the end configuration, fem.blocked.midpoint_jaumann), hence the
+3e-4 bound; the linear path must hold it to round-off.
 """
 import numpy as np
 import pytest
@@ -14,7 +16,7 @@ from fem.explicit import STEEL, ExplicitSolver
 from fem.studies import energy_drift
 
 
-@pytest.mark.parametrize("kinematics, limit", [("hypoelastic", 1e-3), ("linear", 1e-10)])
+@pytest.mark.parametrize("kinematics, limit", [("hypoelastic", 3e-4), ("linear", 1e-10)])
 def test_energy_drift_over_1e4_steps(kinematics, limit):
     r = energy_drift(kinematics, steps=10_000)
     assert r["steps"] == 10_000

@@ -38,3 +38,17 @@ def test_non_objective_updates_fail_by_orders_of_magnitude(variant, angle, steps
     worst_bad = max(bad["frame_error"], bad["invariant_error"])
     assert worst_bad > 0.1                    # fails the 0.5 % criterion by far
     assert worst_bad > 1e6 * worst_good       # "orders of magnitude"
+
+
+def test_rotating_stretch_is_second_order_in_the_co_rotated_frame():
+    """Stretch 0.2 % along (1, 1, 2) while turning 90° about (1, 2, 3): against the analytic
+    Jaumann solution sigma = R C:(ln(1+e) n n) R^T, the co-rotated stress error falls by 4
+    per halved step. Measured: 1.50e-5, 3.76e-6, 9.40e-7 in 50, 100, 200 steps (ratios
+    4.00). Adding the mid-step increment unturned (Q sigma Q^T + dt C:D) left the stress
+    half a rotation increment behind: 1.98e-3, 9.90e-4, 4.94e-4, ratios 2.00 (first order)."""
+    from fem.studies import rotating_stretch_errors
+
+    err = [rotating_stretch_errors(n) for n in (50, 100, 200)]
+    print("rotating stretch errors", err)
+    assert err[0] / err[1] > 3.8 and err[1] / err[2] > 3.8
+    assert err[1] < 1.1e-5

@@ -73,7 +73,7 @@ def test_fused_kernel_matches_separate_kernels():
 
 
 def test_stress_kernel_matches_numpy_jaumann():
-    """Numba Hughes–Winget update against numpy (np.linalg.solve for Q), on the reference mesh
+    """Numba Hughes–Winget update against numpy (np.linalg.solve for Q_h), on the reference mesh
     with gradients from numpy shape functions."""
     s = _run("numba", steps=1)
     rng = np.random.default_rng(1)

@@ -6,8 +6,9 @@ tests/hybrid/test_hard_cases.py):
 
 6. large rigid rotations: a prestressed block turned three times about an oblique axis
    (fem.studies.rigid_rotation_errors, whose z-axis 90° and 360° turns are
-   tests/fem/test_explicit_objectivity.py), and a free block spinning three turns (ten
-   turns: a known failure, marked xfail — the energy grows with the angle turned);
+   tests/fem/test_explicit_objectivity.py), and a free block spinning three and ten turns
+   (its energy once grew exponentially with the angle turned: the stress update left
+   the stress half a rotation increment behind the forces, fem.blocked.midpoint_jaumann);
 8. a nearly flat tetrahedron in the mesh: warned, the stable step (the eigenvalue of
    M⁻¹K, fem/stable.py) accounts for it, a step above it is refused, and the step of the
    mesh without it is caught as an energy blow-up naming the step;
@@ -61,8 +62,8 @@ def _angular_momentum(s):
 def free_spin(turns=3, steps_per_turn=2000, factor=0.5):
     """An unstressed cube (1 cm, 3³ × 6 tets) set spinning about the oblique axis, free, on
     the hypoelastic path (large rotation); returns the figures of the run (``drift``: the
-    largest |energies()["drift"]| sampled every tenth of a turn, ``per_turn``: the drift at
-    the end of each turn)."""
+    largest |energies()["drift"]| sampled every tenth of a turn, ``mean_drift`` their mean,
+    ``per_turn``: the drift at the end of each turn, ``omega_dt``: the angle of a step)."""
     s = ExplicitSolver(_box((3, 3, 3), (0.01, 0.01, 0.01)), STEEL, kinematics="hypoelastic")
     dt = factor * s.stable_dt()
     omega = 2 * math.pi / (steps_per_turn * dt)
@@ -78,39 +79,45 @@ def free_spin(turns=3, steps_per_turn=2000, factor=0.5):
     a = 0.005                                              # half edge (m)
     centrifugal = STEEL.rho * omega ** 2 * a ** 2          # stress scale (Pa)
     dL = np.linalg.norm(_angular_momentum(s) - L0) / np.linalg.norm(L0)
-    return dict(drift=np.abs(drift).max(), per_turn=drift[9::10], stress_ratio=max(sig) / centrifugal,
-                late_over_early=max(sig[-10:]) / max(sig[:10]), dL=dL, omega=omega,
-                turns=omega * s.t / (2 * math.pi))
+    return dict(drift=np.abs(drift).max(), per_turn=drift[9::10], mean_drift=np.mean(drift),
+                stress_ratio=max(sig) / centrifugal, late_over_early=max(sig[-10:]) / max(sig[:10]),
+                dL=dL, omega=omega, omega_dt=omega * dt, turns=omega * s.t / (2 * math.pi))
 
 
 def test_free_spin_of_three_turns_conserves_energy_and_stays_unstressed():
     """Spinning at Ω (3 turns in 6000 steps at 0.5 dt_crit): the energy is conserved, the
     angular momentum too, and the only stress is the centrifugal one, of order ρΩ²a²
     (a non-objective update would turn the rotation itself into strain, stress ~ E·θ).
-    Measured: |drift| 1.7e-5, |ΔL|/L 6.7e-16 (round-off), max |σ| / ρΩ²a² 1.26, largest
-    stress of the last turn / of the first 1.03."""
+    Measured: |drift| 8.0e-6, |ΔL|/L 5.9e-16 (round-off), max |σ| / ρΩ²a² 1.22, largest
+    stress of the last turn / of the first 0.95."""
     r = free_spin()
     print(r)
     assert r["turns"] > 2.99
-    assert r["drift"] < 5e-5
+    assert r["drift"] < 2.4e-5
     assert r["dL"] < 1e-14
     assert r["stress_ratio"] < 3.0
     assert r["late_over_early"] < 2.0
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError,
-                   reason="known: on the hypoelastic path the energy of a freely spinning "
-                   "coarse block grows exponentially with the angle turned (any dt factor "
-                   "0.3-0.9, 500-2000 steps per turn, any axis, numba and dolfinx backends "
-                   "alike; on a 6^3 mesh far less) until the blow-up check stops it")
-def test_free_spin_of_ten_turns_keeps_its_energy():
-    """Ten turns of the same spin: the energy should stay within its three-turn bound.
-    Measured drift at the end of turns 1..10: 1.2e-6, 8.2e-6, 1.8e-5, 3.1e-5, 5.8e-5,
-    1.4e-4, 5.4e-4, 2.9e-3, 1.9e-2, 0.16; at 0.9 dt_crit the run is stopped by the energy
-    blow-up check after 4.3-6.3 turns (NumericalError naming the step and node)."""
-    r = free_spin(turns=10)
-    print(r["per_turn"])
-    assert r["drift"] < 5e-5
+@pytest.mark.parametrize("factor", [0.5, 0.9])
+def test_free_spin_of_ten_turns_keeps_its_energy(factor):
+    """Ten turns of the same spin (2000 steps a turn at 0.5 and 0.9 dt_crit): the energy
+    stays bounded, no mode grows, and what drift there is, is the scheme's: the product-form
+    kinetic energy v^{n-1/2}·v^{n+1/2} of a rotation is |v|² cos Ωdt, (Ωdt)²/2 = 4.93e-6
+    below the start's (unstressed: both half steps equal). Measured max |drift| 7.97e-6
+    (0.5), 7.92e-6 (0.9); mean drift / -(Ωdt)²/2 - 1: -0.8 %, +0.1 %.
+
+    Before the stress increment was turned to the end configuration (fem.blocked.
+    midpoint_jaumann) the drift at the end of turns 1..10 was 1.2e-6, 8.2e-6, 1.8e-5,
+    3.1e-5, 5.8e-5, 1.4e-4, 5.4e-4, 2.9e-3, 1.9e-2, 0.16 (degenerate mode pairs at 283 Ω
+    and 232 Ω gaining x12 and x6 in energy per turn, at any Ω for a given dt), and at
+    0.9 dt_crit the blow-up check stopped the run after 4-6 turns."""
+    r = free_spin(turns=10, factor=factor)
+    print(r["per_turn"], r["mean_drift"], -0.5 * r["omega_dt"] ** 2)
+    assert r["turns"] > 9.99
+    assert r["drift"] < 2.4e-5
+    assert abs(r["mean_drift"] / (-0.5 * r["omega_dt"] ** 2) - 1.0) < 0.025
+    assert r["late_over_early"] < 2.0     # measured 1.07 (0.5), 1.06 (0.9)
 
 
 # ---------------------------------------------------------------- 8. a sliver in the mesh
