@@ -52,6 +52,13 @@ def analyse(spec, record: np.ndarray) -> tuple[dict, object, list]:
         from mca.errors import InputError
         f_line = expected[spec.period_line]
         entry["period_line"] = spec.period_line
+        fundamental = next((m for m in matched if m["name"] == spec.period_line
+                            and m["harmonic"] == 1), None)
+        if fundamental is None or fundamental["frequency_hz"] is None:
+            # a fit finds "a period" in any record: without the line there is none to report
+            entry["warning"] = (f"period of {spec.period_line!r} not estimated: the line is not a "
+                                f"peak of the spectrum (no pores under the track, or too weak)")
+            return entry, spectrum, peaks
         try:
             period, sigma = sp.estimate_period(t, y, spec.period_speed, spec.period_speed / f_line,
                                                harmonics=spec.harmonics)

@@ -76,6 +76,26 @@ def test_scene_report_analyses_a_friction_record_through_this_namespace():
     assert 3e-4 * PERIOD < entry["pore_period_uncertainty_m"] < 2.5e-3 * PERIOD
 
 
+def test_scene_report_gives_no_period_where_the_period_line_is_not_a_peak():
+    """A record with the lattice line only (no pores): the least-squares fit would return
+    some period from the noise (42 nm on the no-pore tribo scene); the report gives none
+    and says why."""
+    from types import SimpleNamespace
+
+    from hybrid.scenes.report import analyse
+    t, y = pulse_train(8, 5)
+    y = 1e-3 * np.sin(2 * np.pi * 10 * F_PORE * t) + 1e-6 * np.random.default_rng(3).standard_normal(len(t))
+    record = np.column_stack([t, y, np.zeros_like(y), np.ones_like(y)])
+    lines = (SimpleNamespace(name="V/d", frequency_hz=10 * F_PORE),
+             SimpleNamespace(name="V/P", frequency_hz=F_PORE))
+    spec = SimpleNamespace(record="friction", component="x", skip=0.0, window="hann",
+                           detrend="linear", pad=8, band=None, expected=lines, harmonics=3,
+                           period_line="V/P", period_speed=V)
+    entry, _, _ = analyse(spec, record)
+    assert "pore_period_estimate_m" not in entry
+    assert "not a peak" in entry["warning"]
+
+
 @pytest.mark.parametrize("window", sorted(WINDOWS))
 def test_sine_on_a_frequency_of_the_spectrum_gives_its_amplitude(window):
     n, dt, k, amplitude = 1024, 1e-9, 100, 0.7

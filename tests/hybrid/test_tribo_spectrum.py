@@ -41,11 +41,13 @@ def _spectrum(scene, folder):
 
 @pytest.mark.slow
 def test_pore_line_appears_with_pores_only_and_gives_the_period(tmp_path):
-    """Measured (tribo-reduced, 120k steps each): the lattice line at 1.6671 GHz (V/d =
-    1.6667 GHz, 0.006 bin; bin 61.7 MHz) in both; the pore line at 0.1744 GHz (V/P =
-    0.1667 GHz, 0.13 bin) 7.6x above the noise floor with pores, absent from the no-pore
-    peaks; line height at V/P with/without pores 8.1e-11 / 2.3e-11 N = 3.5; pore period
-    28.0 ± 0.6 nm for 30 nm (−6.6 %: three periods of record; the issue's goal is 5 %)."""
+    """Measured (tribo-reduced, 120k steps each): the lattice line at 1.6670 / 1.6667 GHz
+    (V/d = 1.6667 GHz, 0.006 / 0.0003 bin; bin 61.7 MHz) with / without pores; the pore
+    line at 0.1713 GHz (V/P = 0.1667 GHz) 7.4x above the noise floor with pores, absent
+    from the no-pore peaks (and then no period estimate); line height within half a bin
+    of V/P with/without pores 7.9e-11 / 3.5e-11 N = 2.3; pore period 30.7 ± 1.0 nm for
+    30 nm (+2.3 %, three periods of record). (Before the linked pairs' law was made
+    conservative: 0.1744 GHz, 28.0 ± 0.6 nm, −6.6 %, height ratio 3.5.)"""
     with_pores = _spectrum(_scene(True), tmp_path / "pores")
     without = _spectrum(_scene(False), tmp_path / "none")
     for entry in (with_pores, without):
@@ -60,6 +62,6 @@ def test_pore_line_appears_with_pores_only_and_gives_the_period(tmp_path):
     ratio = with_pores["line_amplitudes"]["pores V/P"] / without["line_amplitudes"]["pores V/P"]
     print(json.dumps({"ratio": ratio, "with": with_pores["line_amplitudes"], "without": without["line_amplitudes"],
                       "period": with_pores["pore_period_estimate_m"], "sigma": with_pores["pore_period_uncertainty_m"]}))
-    assert ratio > 2.0                       # measured 3.5
+    assert ratio > 2.0                       # measured 2.3
     err = with_pores["pore_period_estimate_m"] / P - 1.0
-    assert abs(err) < 0.10, (with_pores["pore_period_estimate_m"], with_pores["pore_period_uncertainty_m"])
+    assert abs(err) < 0.07, (with_pores["pore_period_estimate_m"], with_pores["pore_period_uncertainty_m"])   # +2.3 %
