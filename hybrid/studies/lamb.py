@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mca.errors import InputError
+from mca.errors import InputError, NumericalError
 
 SEED_SIZE = 0.25            # m, the seed's quarter cube
 SEED_SNAPSHOT = 40e-6       # s, the seed's fig. 3.8
@@ -46,7 +46,8 @@ def register(sub) -> None:
                         "at the default d)")
     p.add_argument("--d", type=float, default=2.5e-3, help="automaton size in m (default 2.5e-3)")
     p.add_argument("--model", default="mca", choices=("mca", "fem", "hybrid"),
-                   help="mca (default); fem and hybrid are not available yet")
+                   help="mca (default): automata of size --d; fem: P1 tetrahedra of edge --d, "
+                        "absorbing outer faces; hybrid: not available yet")
     p.add_argument("--material", default=STEEL_TEXT,
                    help="K=..,G=..,rho=.. or E=..,nu=..,rho=.. or vp=..,vs=..,rho=.. (SI; default "
                         "the seed's steel)")
@@ -75,9 +76,9 @@ def register(sub) -> None:
 def run(args) -> int:
     from mca.materials import parse_material
     material = parse_material(args.material, name="steel" if args.material == STEEL_TEXT else "material")
-    if args.model != "mca":
-        raise InputError(f"--model: {args.model!r} is not available yet for the Lamb problem "
-                         "(only 'mca'; the FEM and hybrid variants wait for the coupled runs)")
+    if args.model == "hybrid":
+        raise InputError("--model: 'hybrid' (automata near the source, FEM beyond) is not "
+                         "available yet for the Lamb problem: use mca or fem")
     for key, value in (("--pulse-duration", args.pulse_duration), ("--force", args.force)):
         if not value > 0:
             raise InputError(f"{key}: must be > 0, got {value}")
@@ -88,7 +89,8 @@ def run(args) -> int:
     result, study = run_study(material, packing=args.packing, rotation=args.rotation,
                               size=args.size, d=args.d, duration=args.pulse_duration,
                               force=args.force, weighted=args.symmetry == "weighted",
-                              dt_factor=args.dt_factor, snapshot_time=args.snapshot_time)
+                              dt_factor=args.dt_factor, snapshot_time=args.snapshot_time,
+                              model=args.model)
     if args.probe_series is not None:
         write_probe_series(args.probe_series, study)
         result["probe_series"] = str(args.probe_series)
@@ -103,16 +105,26 @@ def run(args) -> int:
 
 def run_study(material, packing="sc", rotation="explicit", size=SEED_SIZE, d=2.5e-3,
               duration=5e-6, force=1e4, weighted=True, dt_factor=0.5,
-              snapshot_time=None) -> tuple:
-    """Build and run the quarter cube, pick the fronts, compare with the closed form.
+              snapshot_time=None, model="mca") -> tuple:
+    """Build and run the quarter cube (``model`` 'mca': automata of size ``d``; 'fem': P1
+    tetrahedra of edge ``d``), pick the fronts, compare with the closed form.
     Returns (result dict, the Study with the record for the writers)."""
     from hybrid.studies.lamb_analytic import rayleigh_speed, surface_displacement
     from hybrid.studies.lamb_arrivals import clean_time
-    from hybrid.studies.lamb_mca import build_quarter, run_pulse
+    from hybrid.studies.lamb_mca import (DEPTH_FRACTIONS, SURFACE_FRACTIONS, build_quarter,
+                                         run_pulse)
     t0 = time.perf_counter()
     if snapshot_time is None:
         snapshot_time = SEED_SNAPSHOT * size / SEED_SIZE
-    model = build_quarter(material, packing, rotation, size, d, symmetry_weights=weighted)
+    kind = model
+    if kind == "fem":
+        from hybrid.studies.lamb_fem import build_fem_quarter, run_fem_pulse
+        model = build_fem_quarter(material, size, d, SURFACE_FRACTIONS, DEPTH_FRACTIONS)
+        run_pulse = run_fem_pulse
+    elif kind == "mca":
+        model = build_quarter(material, packing, rotation, size, d, symmetry_weights=weighted)
+    else:
+        raise InputError(f"--model: mca or fem, got {kind!r}")
     v_p, v_s = material.v_p, material.v_s
     v_r = rayleigh_speed(v_s, material.nu)
     clean = {p.name: clean_time(p.position, size, v_p) for p in model.probes}
@@ -131,9 +143,9 @@ def run_study(material, packing="sc", rotation="explicit", size=SEED_SIZE, d=2.5
     far = surface[-1].name
     analytic = {"p": v_p, "s": v_s, "rayleigh": v_r}
     result = {
-        "model": "mca", "packing": model.packing, "rotation": rotation,
-        "symmetry": "weighted" if weighted else "rollers",
-        "size_m": size, "d_m": d, "automata": int(model.system.n),
+        "model": kind, "packing": model.packing, "rotation": model.rotation,
+        "symmetry": ("weighted" if weighted else "rollers") if kind == "mca" else "rollers",
+        "size_m": size, "d_m": d,
         "material": {"K": material.K, "G": material.G, "rho": material.rho, "nu": material.nu},
         "pulse": {"shape": "sine dome", "duration_s": duration, "force_N": force,
                   "quarter_force_N": force / 4.0},
@@ -154,8 +166,15 @@ def run_study(material, packing="sc", rotation="explicit", size=SEED_SIZE, d=2.5
         "snapshot_time_s": record.snapshot_time,
         "wall_s": {"build": model.build_s, "run": record.run_s, "closed_form": closed_s,
                    "total": time.perf_counter() - t0},
-        "physics": model.system.physics().as_dict(),
     }
+    if kind == "mca":
+        result.update(automata=int(model.system.n), physics=model.system.physics().as_dict())
+    else:
+        solver = model.solver
+        result.update(nodes=int(solver.n_owned_nodes), cells=int(solver.n_cells),
+                      kinematics=solver.kinematics,
+                      faces={"x-min": "roller", "y-min": "roller", "x-max": "absorbing",
+                             "y-max": "absorbing", "z-min": "absorbing", "z-max": "free"})
     return result, study
 
 
@@ -173,16 +192,16 @@ class Study:
 
 
 #: probe pairs of each front (near, far): the P onset is clean at any depth (the direct
-#: wave comes first) and is taken far from the source's near field; the S peak must come
+#: wave comes first) and is taken far from the source's near field; the S lobe must come
 #: before the bottom's reflection
-PAIRS = {"p": ("depth_0.5", "depth_0.95"), "s": ("depth_0.25", "depth_0.5"),
+PAIRS = {"p": ("depth_0.6", "depth_0.95"), "s": ("depth_0.35", "depth_0.6"),
          "rayleigh": ("surface_0.25", "surface_0.5")}
 
 
 def _speeds(study) -> tuple:
     """Measured speeds {p, s, rayleigh} (m/s), the picks, and the Rayleigh criterion applied
     to the closed form at the same surface probes and samples."""
-    from hybrid.studies.lamb_arrivals import (rayleigh_time, speed, steepest_rise_time,
+    from hybrid.studies.lamb_arrivals import (half_lobe_time, rayleigh_time, speed,
                                               tangent_onset, unit_vectors)
     t = study.record.t
     by_name = {p.name: p for p in study.model.probes}
@@ -196,18 +215,22 @@ def _speeds(study) -> tuple:
             return tangent_onset(t, study.component(p, e_r), end, what="P")
         if key == "s":
             t_p = tangent_onset(t, study.component(p, e_r), end, what="P")
-            return steepest_rise_time(t, study.component(p, e_t), t_p, end, what="S")
+            return half_lobe_time(t, study.component(p, e_t), t_p, end, what="S")
         along = -study.component(p, (0, 0, 1)) if key == "rayleigh" else study.closed[name]
         return rayleigh_time(t, along, end, what=key)
 
     out, notes = {}, {}
     for key, pair in list(PAIRS.items()) + [("rayleigh_closed_form", PAIRS["rayleigh"])]:
-        picks[key] = [(by_name[n], pick(key, n)) for n in pair]
+        out[key] = None
+        try:
+            picks[key] = [(by_name[n], pick(key, n)) for n in pair]
+        except NumericalError as exc:     # a result, not a failure: no clean pick
+            picks[key], notes[key] = [], str(exc)
+            continue
         (near, t1), (far, t2) = picks[key]
         if t2 > t1:
             out[key] = speed(near.r, t1, far.r, t2, key)
         else:           # a result, not a failure: nothing of this kind moves outwards
-            out[key] = None
             notes[key] = (f"no outgoing front: picked at {t1:.4g} s at {near.name} and "
                           f"{t2:.4g} s at {far.name}")
     arrivals = {key: [{"probe": p.name, "r_m": p.r, "t_s": tt} for p, tt in rows]
@@ -229,7 +252,10 @@ def _main_lobe_speed(study, v_r: float) -> dict:
     delays = []
     for name in PAIRS["rayleigh"]:
         p, end = by_name[name], study.clean[name]
-        mca = peak_time(t, -study.component(p, (0, 0, 1)), 0.0, end, "Rayleigh main lobe", sign=1)
+        try:
+            mca = peak_time(t, -study.component(p, (0, 0, 1)), 0.0, end, "Rayleigh main lobe", sign=1)
+        except NumericalError as exc:
+            return {"speed": None, "relative_error": None, "note": str(exc)}
         exact = peak_time(t, study.closed[name], 0.0, end, "Rayleigh main lobe", sign=1)
         delays.append(mca - exact)
     dr = by_name[PAIRS["rayleigh"][1]].r - by_name[PAIRS["rayleigh"][0]].r
@@ -292,8 +318,10 @@ def write_figures(folder, study, result) -> dict:
 
 
 def _print(r) -> None:
+    what = (f"{r['automata']} automata" if r["model"] == "mca"
+            else f"{r['nodes']} nodes, {r['cells']} cells")
     print(f"lamb: {r['model']} {r['packing']} rotation {r['rotation']} ({r['symmetry']} symmetry "
-          f"planes), quarter cube {r['size_m']:g} m, d {r['d_m']:g} m, {r['automata']} automata, "
+          f"planes), quarter cube {r['size_m']:g} m, d {r['d_m']:g} m, {what}, "
           f"{r['steps']} steps of {r['dt_s']:.3g} s, {r['wall_s']['total']:.1f} s")
     print(f"  {'front':<10} {'measured':>10} {'analytic':>10} {'error':>8}   (m/s)")
     for k in ("p", "s", "rayleigh"):
@@ -303,8 +331,12 @@ def _print(r) -> None:
               f"{'' if err is None else format(err, '+8.2%'):>8}")
     cf = r["closed_form_picked_speeds"]["rayleigh"]
     lobe = r["rayleigh_main_lobe"]
+    lobe_text = ("not picked" if lobe["speed"] is None
+                 else f"{lobe['speed']:.1f} m/s ({lobe['relative_error']:+.2%})")
     print(f"  Rayleigh criterion on the closed form: {cf:.1f} m/s; main lobe against the closed "
-          f"form: {lobe['speed']:.1f} m/s ({lobe['relative_error']:+.2%})")
+          f"form: {lobe_text}")
+    for key, note in r["arrivals"]["notes"].items():
+        print(f"  {key}: {note}")
     e = r["surface_displacement"][r["surface_displacement_probe"]]
     print(f"  surface displacement at r = {e['r_m']:.4g} m: RMS error {e['rms_error']:.2%} of the "
           f"closed-form peak over t < {e['clean_until_s']:.3g} s, peak ratio {e['peak_ratio']:.3f}")

@@ -10,20 +10,26 @@ Criteria (each applied identically at the near and the far probe of a pair; the 
   the sine dome (steepest at its start) this is the front itself; a threshold crossing
   instead moves with the near field's share of the peak (20 % of the peak: +6 % on
   v_P between 0.25 and 0.5 of a 0.09 m cube, against +1.8 % for the tangent).
-- S: the steepest rise of the transverse displacement u·e_θ (e_θ the polar unit vector,
-  in the vertical plane through source and probe, normal to e_r) into its largest lobe
-  after the P onset: the far-field pulse −F(t − R/v_S) is steepest at its start, while the
-  near field (∝ ∫ τ F(t − τ) dτ over R/v_P < τ < R/v_S, smooth at R/v_S) only offsets it. The
-  peak of the lobe, R/v_S + T/2 in the far field, is moved by the near field within a few
-  pulse lengths of the source (+0.5 % SC, +4.4 % FCC with the probes 0.25 and 0.5 of a
-  0.09 m cube; the steepest rise: +1.0 %, −0.8 %). Times of extrema are refined by the
-  parabola through the extreme sample and its two neighbours.
+- S: the half-amplitude time of the leading flank of the largest lobe of the transverse
+  displacement u·e_θ (e_θ the polar unit vector, in the vertical plane through source and
+  probe, normal to e_r) after the P onset: R/v_S + T/6 for the far-field pulse
+  −F(t − R/v_S). The lobe's peak (R/v_S + T/2) sits on a flat bottom that the near field
+  and the discretisations reshape by up to 0.8 µs (v_S from −2.7 % to +11 % across SC,
+  FCC and P1 runs, against +0.7 … +1.5 % for the flank); the steepest rise follows the
+  dispersion of short waves (−7.5 % on P1 tetrahedra of 2.5 mm). The near field
+  (∝ ∫ τ F(t − τ) dτ over R/v_P < τ < R/v_S) biases the flank too: in the full-space
+  solution of a point force (Stokes) it reads +1.6 % on v_S between 33 and 58 mm at
+  T = 5 µs.
 - Rayleigh: the time of the largest surface displacement against the load before the
   largest displacement along it (the leading lobe of the Rayleigh pulse). In the closed
   form (hybrid.studies.lamb_analytic) the Rayleigh pole meets the jump of F' at the start
   of the dome there: the minimum sits at r/v_R (within 0.02 µs for r = 15 … 150 mm);
   the largest displacement along the load (the following lobe) instead trails by
   3.0 … 3.5 µs, drifting with r (−3 % on v_R between 22.5 and 45 mm).
+
+Times of extrema are refined by the parabola through the extreme sample and its two
+neighbours; an extremum on the last clean sample is no pick (the pulse is cut by the
+first reflection).
 
 Clean record. Nothing reflected by a free face can reach a probe before
 |x_probe − x_image| / v_P, x_image the mirror image of the source across that face (the
@@ -35,7 +41,6 @@ from __future__ import annotations
 import numpy as np
 
 from mca.errors import NumericalError
-
 
 
 def clean_time(position, size: float, v_p: float) -> float:
@@ -87,6 +92,9 @@ def peak_time(t, signal, t_start: float, t_end: float, what: str, sign: int = 0)
         raise NumericalError(f"{what} arrival: no motion in [{t_start:.3g}, {t_end:.3g}) s at the "
                              "probe (record too short?)")
     k = inside[np.argmax(a[inside])]
+    if k == inside[-1] and k + 1 < len(t) and t[k + 1] >= t_end:
+        raise NumericalError(f"{what} arrival: the largest value sits on the last sample before "
+                             f"{t_end:.4g} s (the pulse is cut by the end of the clean record)")
     if k == inside[0] or k == inside[-1]:
         return float(t[k])
     y0, y1, y2 = a[k - 1], a[k], a[k + 1]
@@ -95,17 +103,23 @@ def peak_time(t, signal, t_start: float, t_end: float, what: str, sign: int = 0)
     return float(t[k] + shift * (t[k + 1] - t[k]))
 
 
-def steepest_rise_time(t, signal, t_start: float, t_end: float, what: str = "S") -> float:
-    """Time of the largest rate of |signal| into its largest lobe on ``t_start`` ≤ t <
-    ``t_end`` (the rate taken with the lobe's sign, between ``t_start`` and the lobe's peak)."""
+def half_lobe_time(t, signal, t_start: float, t_end: float, what: str = "S") -> float:
+    """Time at which the leading flank of the largest lobe of ``signal`` on ``t_start`` ≤ t <
+    ``t_end`` reaches half the lobe's extreme (linear between samples)."""
     t = np.asarray(t, float)
     s = np.asarray(signal, float)
-    top = peak_time(t, s, t_start, t_end, what)
-    k = min(int(np.searchsorted(t, top)), len(t) - 1)
-    near = slice(max(k - 1, 0), k + 2)
-    sign = np.sign(s[near][np.argmax(np.abs(s[near]))])
-    rate = np.gradient(sign * s, t)
-    return peak_time(t, rate, t_start, top, what, sign=1)
+    top = peak_time(t, s, t_start, t_end, what)          # refuses a lobe cut by t_end
+    inside = np.flatnonzero((t >= t_start) & (t < t_end))
+    k = inside[np.argmax(np.abs(s[inside]))]
+    a = np.sign(s[k]) * s
+    level = 0.5 * a[k]
+    j = k
+    while j > inside[0] and a[j - 1] >= level:
+        j -= 1
+    if j == inside[0]:
+        raise NumericalError(f"{what} arrival: the lobe peaking at {top:.4g} s does not rise from "
+                             f"below half its extreme after {t_start:.4g} s")
+    return float(t[j - 1] + (level - a[j - 1]) / (a[j] - a[j - 1]) * (t[j] - t[j - 1]))
 
 
 def rayleigh_time(t, along, t_end: float, what: str = "Rayleigh") -> float:

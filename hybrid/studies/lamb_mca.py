@@ -42,7 +42,7 @@ from mca.errors import InputError
 
 #: default probe distances as fractions of the quarter cube's edge (see lamb.clean_time)
 SURFACE_FRACTIONS = (0.25, 0.5)
-DEPTH_FRACTIONS = (0.25, 0.5, 0.95)
+DEPTH_FRACTIONS = (0.35, 0.6, 0.95)
 #: probe rays from the source: the surface diagonal (away from both symmetry planes) and a
 #: ray 25.2° from the vertical in the same diagonal plane, below the critical angle
 #: asin(v_S/v_P) = 32.4° of steel (no S-P head wave ahead of the S front there)
@@ -51,7 +51,7 @@ DEPTH_RAY = (1.0, 1.0, -3.0)
 PLANE_TOL = 1e-6                # of d: a centre on a symmetry plane
 
 
-@dataclass
+@dataclass(eq=False)
 class Probe:
     """One probe automaton: ``kind`` 'surface' or 'depth', its index, its reference position
     (3,) (m), distance ``r`` (m) from the source centre and polar angle ``theta`` (rad) from

@@ -121,7 +121,8 @@ def test_closed_form_refuses_bad_input():
 
 # ---------------------------------------------------------------- the automata
 #: the fast instance: the seed's d = 2.5 mm and 5 µs pulse in a 0.09 m quarter cube (36
-#: automata per edge), probes at 0.25 and 0.5 of the edge (0.95 for the P onset)
+#: automata per edge); surface probes at 0.25 and 0.5 of the edge, depth probes at 0.35,
+#: 0.6 (S) and 0.6, 0.95 (P onset)
 FAST = dict(size=0.09, d=2.5e-3)
 
 
@@ -139,7 +140,7 @@ def fcc_explicit():
 
 def test_sc_with_rotation_fronts_at_the_material_speeds(sc_explicit):
     err = sc_explicit["relative_errors"]
-    # measured: P +0.79 %, S +0.98 %, Rayleigh -1.38 % (the acceptance: 3 %)
+    # measured: P +0.69 %, S +0.70 %, Rayleigh -1.38 % (the acceptance: 3 %)
     assert abs(err["p"]) < 0.03 and abs(err["s"]) < 0.03 and abs(err["rayleigh"]) < 0.03
     # the Rayleigh criterion on the closed form at the same probes and samples: -0.03 %
     cf = sc_explicit["closed_form_picked_speeds"]["rayleigh"]
@@ -164,14 +165,14 @@ def test_sc_without_rotation_has_no_rayleigh_wave():
     v_r, v_s = r["analytic_speeds"]["rayleigh"], r["analytic_speeds"]["s"]
     surface = r["measured_speeds"]["rayleigh"]
     assert surface is None or abs(surface / v_r - 1) > 0.05           # measured +49 % (4417 m/s)
-    assert r["measured_speeds"]["s"] > 1.25 * v_s                     # measured 1.337 v_S
-    assert abs(r["relative_errors"]["p"]) < 0.03                      # measured +0.53 %
+    assert r["measured_speeds"]["s"] > 1.25 * v_s                     # measured 1.368 v_S
+    assert abs(r["relative_errors"]["p"]) < 0.03                      # measured +0.58 %
     assert r["surface_displacement_rms_error"] > 0.25                 # measured 0.335
 
 
 def test_fcc_with_rotation_fronts_and_packing_agreement(fcc_explicit, sc_explicit):
     err = fcc_explicit["relative_errors"]
-    assert abs(err["p"]) < 0.03 and abs(err["s"]) < 0.03              # measured +0.37 %, -0.81 %
+    assert abs(err["p"]) < 0.03 and abs(err["s"]) < 0.03              # measured +0.39 %, +0.70 %
     # Rayleigh -3.03 % at this size (-2.05 % in the 0.15 m cube, slow tier); with rotation the
     # packings' surface fronts agree: FCC - SC = -1.65 % of v_R
     v_r = fcc_explicit["analytic_speeds"]["rayleigh"]
@@ -180,6 +181,18 @@ def test_fcc_with_rotation_fronts_and_packing_agreement(fcc_explicit, sc_explici
     # the FCC free surface is softer than the continuum (README, MCA eigenfrequencies): its
     # surface pulse overshoots the closed form, RMS error 0.296 (SC 0.056)
     assert fcc_explicit["surface_displacement_rms_error"] < 0.33
+
+
+def test_fem_variant_same_fronts():
+    """The continuum (P1 tetrahedra of edge 2.5 mm, rollers on the symmetry planes,
+    absorbing outer faces) through the same probes and criteria."""
+    from hybrid.studies.lamb import run_study
+    r = run_study(STEEL, model="fem", **FAST)[0]
+    err = r["relative_errors"]
+    # measured: P +0.22 %, S -0.29 %, Rayleigh +0.65 %
+    assert abs(err["p"]) < 0.03 and abs(err["s"]) < 0.03 and abs(err["rayleigh"]) < 0.03
+    # P1 at 6.4 cells per v_S T is stiff: the surface pulse 21 % low, RMS error 0.134
+    assert r["surface_displacement_rms_error"] < 0.15
 
 
 # ---------------------------------------------------------------- the command line
@@ -222,8 +235,8 @@ def test_cli_refuses_bad_input(argv, key, capsys):
 @pytest.mark.parametrize("packing", ["sc", "fcc"])
 def test_medium_cube_fronts_within_three_percent(packing):
     """0.15 m quarter cube (60 automata per edge at the seed's d): SC 216 000, FCC 307 063
-    automata. Measured: SC P +0.68 %, S -0.87 %, Rayleigh -0.35 %, RMS 0.045;
-    FCC P +0.46 %, S -0.83 %, Rayleigh -2.05 %, RMS 0.304."""
+    automata. Measured: SC P +0.68 %, S +0.99 %, Rayleigh -0.35 %, RMS 0.045 (100 s);
+    FCC P +0.47 %, S +0.33 %, Rayleigh -2.05 % (its main lobe -5.3 %), RMS 0.304 (314 s)."""
     from hybrid.studies.lamb import run_study
     r = run_study(STEEL, packing, "explicit", size=0.15, d=2.5e-3)[0]
     assert all(abs(v) < 0.03 for v in r["relative_errors"].values())
@@ -260,4 +273,4 @@ def test_quarter_cube_reproduces_the_full_half_space():
     k = [quarter.probes.index(p) for p in surface]
     u_quarter = rec.u[:, k, 2]
     diff = np.sqrt(np.mean((u_quarter - u_full) ** 2, axis=0)) / np.abs(u_full).max(axis=0)
-    assert np.all(diff < 0.05), diff
+    assert np.all(diff < 0.025), diff          # measured 0.0116, 0.0115 (r = 21 and 46 mm)
