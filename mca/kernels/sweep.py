@@ -371,6 +371,18 @@ def build_sweep(*, PERIODIC, REST_OFFSET, SHEAR, USE_OMEGA, BENDING, VISC_N, VIS
                         hist_out[p, 0] = taux
                         hist_out[p, 1] = tauy
                         hist_out[p, 2] = tauz
+                        # the spring's energy |τ|² S r / (2 (G_a + G_b)) (τ = −(G_a + G_b) × the
+                        # shear angle) grows with r at a fixed angle: the pull −∂U/∂r =
+                        # −S |τ|² / (2 (G_a + G_b)) along n on b makes the law conservative.
+                        # Without it a vibrating lattice pumped energy into the spring (two
+                        # FCC blocks after a 1000 m/s impact: +1.2e-2 of E0 whatever the
+                        # step, tests/hybrid/test_hard_cases.py)
+                        pull = -(taux * taux + tauy * tauy + tauz * tauz) * S / (2.0 * gs)
+                        if WEIGHTS:
+                            pull *= w_p
+                        Fx += pull * nx
+                        Fy += pull * ny
+                        Fz += pull * nz
                         if VISC_T:
                             eta_t = 0.5 * (ktab[ka, KC.ETA_T] + ktab[kb, KC.ETA_T])
                             # W = Δv_t − (q_a ω_a + q_b ω_b) × n  (slip rate of the contact points)
