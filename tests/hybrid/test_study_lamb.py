@@ -220,7 +220,7 @@ def test_cli_json_csv_and_figures(tmp_path, capsys):
 
 @pytest.mark.parametrize("argv, key", [
     (["--size", "0.01"], "--size"),
-    (["--model", "fem"], "--model"),
+    (["--model", "hybrid"], "--model"),
     (["--pulse-duration", "0"], "--pulse-duration"),
     (["--material", "K=1e9,rho=7800"], "--material"),
 ])
