@@ -58,8 +58,12 @@ def test_shear_law_of_a_pair_sheared_without_spin():
     r = np.hypot(D, y)
     tau = -2 * STEEL.G * y / r
     f = s.evaluate().force
-    # the central part adds σ n_y with σ = O((y/d)²), negligible here; measured 1.4e-11
-    assert f[1, 1] == pytest.approx(tau * D * D, rel=4e-11)
+    # plus the spring's normal pull −S τ²/(2 (G_i + G_j)) along n (the r-dependence of its
+    # energy |τ|² S r/(2 (G_i + G_j)), a documented addition to §4): its y part is
+    # (y/r)²/2 of τ S, 4.4e-11 here; the central part adds σ n_y with σ = O((y/d)²), measured 1.4e-11
+    pull = -D * D * tau ** 2 / (2 * 2 * STEEL.G)
+    print(f"relative difference {f[1, 1] / (tau * D * D + pull * y / r) - 1:.2e}")
+    assert f[1, 1] == pytest.approx(tau * D * D + pull * y / r, rel=4e-11)
 
 
 @pytest.mark.parametrize("material_j", [STEEL, SOFT], ids=["steel-steel", "steel-alu"])
