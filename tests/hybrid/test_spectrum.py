@@ -53,18 +53,23 @@ def pulse_train(periods, seed, *, samples_per_period=250, noise=0.3):
 # ---------------------------------------------------------------- spectrum
 
 
+def _friction_analysis():
+    """A scene's spectrum analysis of the friction record: lines V/d = 10 V/P and V/P, the
+    period of V/P estimated at the speed V."""
+    from types import SimpleNamespace
+    lines = (SimpleNamespace(name="V/d", frequency_hz=10 * F_PORE),
+             SimpleNamespace(name="V/P", frequency_hz=F_PORE))
+    return SimpleNamespace(record="friction", component="x", skip=0.0, window="hann",
+                           detrend="linear", pad=8, band=None, expected=lines, harmonics=3,
+                           period_line="V/P", period_speed=V)
+
+
 def test_scene_report_analyses_a_friction_record_through_this_namespace():
     # hybrid.scenes.report.analyse calls sp.spectrum, find_peaks, match_lines, estimate_period
-    from types import SimpleNamespace
-
     from hybrid.scenes.report import analyse
     t, y = pulse_train(8, 5)
     record = np.column_stack([t, y, np.zeros_like(y), np.ones_like(y)])  # t, F_x, F_y, F_z
-    lines = (SimpleNamespace(name="V/d", frequency_hz=10 * F_PORE),
-             SimpleNamespace(name="V/P", frequency_hz=F_PORE))
-    spec = SimpleNamespace(record="friction", component="x", skip=0.0, window="hann",
-                           detrend="linear", pad=8, band=None, expected=lines, harmonics=3,
-                           period_line="V/P", period_speed=V)
+    spec = _friction_analysis()
     entry, spectrum_, peaks = analyse(spec, record)
     matched = {(r["name"], r["harmonic"]): r for r in entry["expected_lines"]}
     for key in (("V/d", 1), ("V/P", 1), ("V/P", 2), ("V/P", 3)):
@@ -80,17 +85,11 @@ def test_scene_report_gives_no_period_where_the_period_line_is_not_a_peak():
     """A record with the lattice line only (no pores): the least-squares fit would return
     some period from the noise (42 nm on the no-pore tribo scene); the report gives none
     and says why."""
-    from types import SimpleNamespace
-
     from hybrid.scenes.report import analyse
     t, y = pulse_train(8, 5)
     y = 1e-3 * np.sin(2 * np.pi * 10 * F_PORE * t) + 1e-6 * np.random.default_rng(3).standard_normal(len(t))
     record = np.column_stack([t, y, np.zeros_like(y), np.ones_like(y)])
-    lines = (SimpleNamespace(name="V/d", frequency_hz=10 * F_PORE),
-             SimpleNamespace(name="V/P", frequency_hz=F_PORE))
-    spec = SimpleNamespace(record="friction", component="x", skip=0.0, window="hann",
-                           detrend="linear", pad=8, band=None, expected=lines, harmonics=3,
-                           period_line="V/P", period_speed=V)
+    spec = _friction_analysis()
     entry, _, _ = analyse(spec, record)
     assert "pore_period_estimate_m" not in entry
     assert "not a peak" in entry["warning"]

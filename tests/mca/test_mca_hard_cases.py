@@ -66,6 +66,19 @@ def conserved_energy(s):
     return kinetic + elastic
 
 
+def noise_energy_deviation(s, rng, samples, every):
+    """max |E/E0 − 1| (E: conserved_energy) of ``s`` started from 1e-3 m/s (and 1e-3/d
+    rad/s) noise, sampled ``samples`` times every ``every`` steps at its current dt."""
+    s.half_step_velocities[:] = 1e-3 * rng.standard_normal((s.n, 3))
+    s.angular_velocities[:] = 1e-3 * rng.standard_normal((s.n, 3)) / D
+    e0 = conserved_energy(s)
+    dev = []
+    for _ in range(samples):
+        s.advance(every - 1)
+        dev.append(conserved_energy(s) / e0 - 1.0)
+    return float(np.abs(dev).max())
+
+
 def energy_drift(steps, amplitude=5.0, every=50, factor=0.5):
     """(drift, slope per step, spread) of E/E0 − 1 (E: conserved_energy) sampled every
     ``every`` steps: the drift is the least-squares slope times ``steps`` (the bounded
@@ -203,22 +216,16 @@ def test_step_at_095_of_the_stable_limit_runs_with_bounded_energy(rng):
     """0.95 × stable_dt() from white noise in translation and rotation (every mode
     excited, the top ones included), 20000 steps: the leapfrog's conserved energy
     (conserved_energy) stays put — an unstable mode would grow exponentially (measured max
-    |ΔE/E0| 1.5e-7, bounded, no growth); 1.05 × is refused by set_dt naming the largest
+    |ΔE/E0| 4.7e-8, bounded, no growth); 1.05 × is refused by set_dt naming the largest
     stable step."""
     s = block("fcc", 3, parallel=False)
     limit = s.stable_dt()
     with pytest.raises(InputError, match=f"largest stable step is {limit:.6g} s"):
         s.set_dt(1.05 * limit)
     s.set_dt(0.95 * limit)
-    s.half_step_velocities[:] = 1e-3 * rng.standard_normal((s.n, 3))
-    s.angular_velocities[:] = 1e-3 * rng.standard_normal((s.n, 3)) / D
-    e0 = conserved_energy(s)
-    dev = []
-    for _ in range(100):
-        s.advance(199)
-        dev.append(conserved_energy(s) / e0 - 1.0)
-    print(f"0.95 dt_stable: max |dE/E0| {np.abs(dev).max():.2e}")
-    assert np.abs(dev).max() < 5e-7
+    dev = noise_energy_deviation(s, rng, samples=100, every=200)
+    print(f"0.95 dt_stable: max |dE/E0| {dev:.2e}")
+    assert dev < 1.5e-7
 
 
 # ---------------------------------------------------------------- 5. bond-breaking cascade
@@ -339,7 +346,7 @@ def test_nu_049_lattice_is_stable_with_its_derived_step(packing, ratio_max, rng)
     largest), the stable bound is above the dense eigenvalue (measured bound/λ_max: sc
     1.143, fcc 4.463 — safe but loose for FCC: its step is 0.47 of the exact limit), and
     white noise at the derived step keeps the leapfrog's conserved energy (measured max
-    |ΔE/E0|: sc 8.6e-8, fcc 1.5e-7)."""
+    |ΔE/E0|: sc 9.1e-8, fcc 7.0e-8)."""
     from test_stable_step import fd_matrix
 
     s = block(packing, 3, material=NEAR_INCOMPRESSIBLE, parallel=False)
@@ -351,12 +358,6 @@ def test_nu_049_lattice_is_stable_with_its_derived_step(packing, ratio_max, rng)
     assert eig.min() > -1e-12 * eig.max()
     assert 1.0 <= ratio < ratio_max
     s.set_dt(s.stable_dt())
-    s.half_step_velocities[:] = 1e-3 * rng.standard_normal((s.n, 3))
-    s.angular_velocities[:] = 1e-3 * rng.standard_normal((s.n, 3)) / D
-    e0 = conserved_energy(s)
-    dev = []
-    for _ in range(30):
-        s.advance(99)
-        dev.append(conserved_energy(s) / e0 - 1.0)
-    print(f"{packing} nu=0.49 at dt_stable: max |dE/E0| {np.abs(dev).max():.2e}")
-    assert np.abs(dev).max() < 5e-7
+    dev = noise_energy_deviation(s, rng, samples=30, every=100)
+    print(f"{packing} nu=0.49 at dt_stable: max |dE/E0| {dev:.2e}")
+    assert dev < 2.7e-7
