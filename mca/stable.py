@@ -56,6 +56,7 @@ from numba import prange
 
 from .kernels import kinds as KC
 from .kernels.jit import JIT_FLAGS
+from .kernels.stable_rows import build_direct_rows
 from .kernels.sweep import bond_vector
 
 _PAR = dict(JIT_FLAGS, parallel=True)
@@ -287,6 +288,30 @@ def _add_slip(bl, si, sj, kt, nx, ny, nz, q_i, q_j, rot):
         bl[s_, 5, 4] += f * P12
 
 
+@numba.njit(**JIT_FLAGS)
+def _abs_rows(bl, s, sq_mi, sq_ji, sq_mk, sq_jk, rot, acc):
+    """acc += the mass-scaled absolute row sums of block ``s`` (row automaton with
+    √(1/m), √(1/J) = sq_mi, sq_ji; column automaton sq_mk, sq_jk), ordered (translational
+    rows: over translational, over rotational columns; then the rotational rows), and zero
+    the block."""
+    sm = sq_mi * sq_mk
+    for a in range(3):
+        acc[2 * a] += (abs(bl[s, a, 0]) + abs(bl[s, a, 1]) + abs(bl[s, a, 2])) * sm
+    if rot:
+        smj = sq_mi * sq_jk
+        sjm = sq_ji * sq_mk
+        sjj = sq_ji * sq_jk
+        for a in range(3):
+            acc[2 * a + 1] += (abs(bl[s, a, 3]) + abs(bl[s, a, 4]) + abs(bl[s, a, 5])) * smj
+            acc[6 + 2 * a] += (abs(bl[s, 3 + a, 0]) + abs(bl[s, 3 + a, 1])
+                               + abs(bl[s, 3 + a, 2])) * sjm
+            acc[7 + 2 * a] += (abs(bl[s, 3 + a, 3]) + abs(bl[s, 3 + a, 4])
+                               + abs(bl[s, 3 + a, 5])) * sjj
+    for a in range(6):
+        for c in range(6):
+            bl[s, a, c] = 0.0
+
+
 # --------------------------------------------------------------------------- pass B
 def _build_rows(SHEAR, EXPLICIT, AVERAGED, BENDING, CONTACT):
     """The row pass for one set of active laws (closure constants)."""
@@ -295,12 +320,13 @@ def _build_rows(SHEAR, EXPLICIT, AVERAGED, BENDING, CONTACT):
     @numba.njit(**_PAR)
     def rows_pass(pos, nbr, nbr_pair, n_nbr, kind, ktab, shift, periodic, iface, hist, pair_i,
                   xi_bar, coef_c, w_sum, ginv, far_sum, kappa, c_ptr, c_idx, c_pair, c_hist, mu,
-                  marker, ids, blk, Lw, Tw, lo, eps, out):
+                  marker, ids, blk, Lw, Tw, lo, eps, sq, out):
         """Rows of the mass-scaled stiffness, per thread chunk [lo[t], lo[t+1]).
 
         out[i] = for each of i's three translational rows (Σ over translational columns |A|,
         Σ over rotational columns |A|), then the same for its three rotational rows
-        (1/s²); the weight is applied afterwards."""
+        (1/s²); the weight is applied afterwards. ``sq[k]`` = (√(1/m), √(1/J), g) of kind k
+        (_kind_columns)."""
         for t in prange(lo.shape[0] - 1):
             mk = marker[t]
             idt = ids[t]
@@ -308,22 +334,38 @@ def _build_rows(SHEAR, EXPLICIT, AVERAGED, BENDING, CONTACT):
             L = Lw[t]
             T = Tw[t]
             cnt = np.zeros(1, np.int64)
+            acc = np.zeros(12)
             for i in range(lo[t], lo[t + 1]):
                 cnt[0] = 0
                 ki = kind[i]
-                si = _slot(i, mk, idt, bl, cnt)
+                sq_mi = sq[ki, 0]
+                sq_ji = sq[ki, 1]
+                for a in range(12):
+                    acc[a] = 0.0
                 # exact blocks for i, its linked neighbours and contacts; the many-body law's
                 # couplings through a neighbour j to j's neighbours are bounded entry by
                 # entry (triangle inequality) into far0..2, already mass-scaled
-                for k in range(n_nbr[i]):
-                    j = nbr[i, k]
-                    _slot(j, mk, idt, bl, cnt)
-                    if AVERAGED:          # the spin pieces reach two hops: exact there too
+                if AVERAGED:
+                    # the spin pieces reach two hops: a slot per automaton there, every block
+                    # summed before its absolute values are taken
+                    si = _slot(i, mk, idt, bl, cnt)
+                    for k in range(n_nbr[i]):
+                        j = nbr[i, k]
+                        _slot(j, mk, idt, bl, cnt)
                         for k2 in range(n_nbr[j]):
                             _slot(nbr[j, k2], mk, idt, bl, cnt)
-                if CONTACT:
-                    for k in range(c_ptr[i], c_ptr[i + 1]):
-                        _slot(c_idx[k], mk, idt, bl, cnt)
+                    if CONTACT:
+                        for k in range(c_ptr[i], c_ptr[i + 1]):
+                            _slot(c_idx[k], mk, idt, bl, cnt)
+                else:
+                    # block (i, j) of a neighbour or contact j is complete once j's own terms
+                    # are in (the rest of the many-body coupling goes to far0..2): slot 1 holds
+                    # it and is summed into acc right away; slot 0 is i's own block
+                    si = 0
+                    for a in range(6):
+                        for c in range(6):
+                            bl[0, a, c] = 0.0
+                            bl[1, a, c] = 0.0
                 far0 = 0.0
                 far1 = 0.0
                 far2 = 0.0
@@ -333,9 +375,10 @@ def _build_rows(SHEAR, EXPLICIT, AVERAGED, BENDING, CONTACT):
                     p = nbr_pair[i, k]
                     dx, dy, dz = bond_vector(pos, i, j, p, shift, periodic)
                     r = sqrt(dx * dx + dy * dy + dz * dz)
-                    nx = dx / r
-                    ny = dy / r
-                    nz = dz / r
+                    inv_r = 1.0 / r
+                    nx = dx * inv_r
+                    ny = dy * inv_r
+                    nz = dz * inv_r
                     ci = KC.PAIR_BASE + kj * KC.NP
                     cj = KC.PAIR_BASE + ki * KC.NP
                     b_ij = ktab[ki, ci + KC.P_XI_BETA]
@@ -345,23 +388,22 @@ def _build_rows(SHEAR, EXPLICIT, AVERAGED, BENDING, CONTACT):
                     if iface:
                         m_ij = shift[p, 5] if i < j else shift[p, 6]
                         m_ji = shift[p, 6] if i < j else shift[p, 5]
-                    g_i = ktab[ki, KC.OMEGA0] * ktab[ki, KC.DIM] * ktab[ki, KC.G] / ktab[ki, KC.NDIR]
-                    g_j = ktab[kj, KC.OMEGA0] * ktab[kj, KC.DIM] * ktab[kj, KC.G] / ktab[kj, KC.NDIR]
-                    sj = _slot(j, mk, idt, bl, cnt)
+                    g_i = sq[ki, 2]
+                    g_j = sq[kj, 2]
+                    sj = _slot(j, mk, idt, bl, cnt) if AVERAGED else 1
                     # central pair pieces of U_i and U_j: k_p n nᵀ on u_j − u_i
                     kp = 2.0 * (m_ij * g_i * b_ij * b_ij + m_ji * g_j * b_ji * b_ji)
                     _add_outer(bl, si, 0, 0, kp, nx, ny, nz, nx, ny, nz)
-                    _add_outer(bl, sj, 0, 0, -kp, nx, ny, nz, nx, ny, nz)
                     # many-body piece of U_i, row i: 2C_i w_i ⊗ (β_ij n_ij on u_j)
-                    wi0 = -w_sum[i, 0]
-                    wi1 = -w_sum[i, 1]
-                    wi2 = -w_sum[i, 2]
-                    _add_outer(bl, sj, 0, 0, coef_c[i] * m_ij * b_ij, wi0, wi1, wi2, nx, ny, nz)
+                    ci_ = coef_c[i] * m_ij * b_ij
+                    _add_outer(bl, sj, 0, 0, -ci_, w_sum[i, 0], w_sum[i, 1], w_sum[i, 2],
+                               nx, ny, nz)
                     # many-body piece of U_j, row i (block −β_ji n_ij on u_i): couples to
-                    # u_j (−Σβn of j) and to every neighbour l of j (β_jl n_jl)
+                    # u_j (−Σβn of j) and to every neighbour l of j (β_jl n_jl); with the
+                    # central −k_p n nᵀ: n ⊗ (cc w_j − k_p n)
                     cc = coef_c[j] * m_ji * b_ji
-                    _add_outer(bl, sj, 0, 0, cc, nx, ny, nz, w_sum[j, 0], w_sum[j, 1],
-                               w_sum[j, 2])
+                    _add_outer(bl, sj, 0, 0, 1.0, nx, ny, nz, cc * w_sum[j, 0] - kp * nx,
+                               cc * w_sum[j, 1] - kp * ny, cc * w_sum[j, 2] - kp * nz)
                     if AVERAGED:
                         # two-hop slots exist (spin pieces): every block exactly
                         for k2 in range(n_nbr[j]):
@@ -378,9 +420,9 @@ def _build_rows(SHEAR, EXPLICIT, AVERAGED, BENDING, CONTACT):
                         # the triangle inequality from j's precomputed Σ_l β_jl |n_jl|₁ /√m_l
                         # (3x cheaper than exact blocks; measured 1-10 % looser bound)
                         _add_outer(bl, si, 0, 0, cc * m_ji * b_ji, nx, ny, nz, nx, ny, nz)
-                        f = abs(cc) * sqrt(ktab[ki, KC.INV_MASS]) * (
+                        f = abs(cc) * sq[ki, 0] * (
                             far_sum[j] - m_ji * b_ji * (abs(nx) + abs(ny) + abs(nz))
-                            * sqrt(ktab[ki, KC.INV_MASS]))
+                            * sq[ki, 0])
                         far0 += f * abs(nx)
                         far1 += f * abs(ny)
                         far2 += f * abs(nz)
@@ -405,8 +447,10 @@ def _build_rows(SHEAR, EXPLICIT, AVERAGED, BENDING, CONTACT):
                     tau = sqrt(hist[p, 0] ** 2 + hist[p, 1] ** 2 + hist[p, 2] ** 2)
                     # the tangential spring's pull S τ²/(2 (G_a + G_b)) along n: its turn
                     # with n (τ²/(2 G_sum)) and its change with the shear angle (S τ / r)
-                    pull = tau * tau / (2.0 * (ktab[ka, KC.G] + ktab[kb, KC.G]))
-                    kg = (abs(sig) + 2.0 * tau + pull) * S / r
+                    pull = 0.0
+                    if tau > 0.0:
+                        pull = tau * tau / (2.0 * (ktab[ka, KC.G] + ktab[kb, KC.G]))
+                    kg = (abs(sig) + 2.0 * tau + pull) * S * inv_r
                     for a in range(3):
                         bl[si, a, a] += kg
                         bl[sj, a, a] -= kg
@@ -414,7 +458,7 @@ def _build_rows(SHEAR, EXPLICIT, AVERAGED, BENDING, CONTACT):
                         # slip levers from i's and j's side
                         q_i = q_a if a_lo == i else r - q_a
                         q_j = r - q_i
-                        kt = ktab[ka, pc + KC.P_GSUM] * S / r
+                        kt = ktab[ka, pc + KC.P_GSUM] * S * inv_r
                         if AVERAGED:
                             # |x + y|² ≤ (1+ε)|x|² + (1+1/ε)|y|²: the spin part y is in kappa
                             kt = (1.0 + eps) * kt
@@ -426,6 +470,8 @@ def _build_rows(SHEAR, EXPLICIT, AVERAGED, BENDING, CONTACT):
                             for a in range(3):
                                 bl[si, 3 + a, 3 + a] += kr
                                 bl[sj, 3 + a, 3 + a] -= kr
+                    if not AVERAGED:
+                        _abs_rows(bl, 1, sq_mi, sq_ji, sq[kj, 0], sq[kj, 1], ROT, acc)
                 # many-body piece of U_i on u_i itself: 2C_i w_i w_iᵀ
                 _add_outer(bl, si, 0, 0, coef_c[i], w_sum[i, 0], w_sum[i, 1], w_sum[i, 2],
                            w_sum[i, 0], w_sum[i, 1], w_sum[i, 2])
@@ -479,7 +525,7 @@ def _build_rows(SHEAR, EXPLICIT, AVERAGED, BENDING, CONTACT):
                         c_j = ktab[kj, KC.C]
                         S = min(ktab[ki, KC.AREA], ktab[kj, KC.AREA])
                         kn = c_i * c_j / (c_i + c_j) * S
-                        sj = _slot(j, mk, idt, bl, cnt)
+                        sj = _slot(j, mk, idt, bl, cnt) if AVERAGED else 1
                         _add_outer(bl, si, 0, 0, kn, nx, ny, nz, nx, ny, nz)
                         _add_outer(bl, sj, 0, 0, -kn, nx, ny, nz, nx, ny, nz)
                         tau = sqrt(c_hist[p, 0] ** 2 + c_hist[p, 1] ** 2 + c_hist[p, 2] ** 2)
@@ -497,59 +543,35 @@ def _build_rows(SHEAR, EXPLICIT, AVERAGED, BENDING, CONTACT):
                             if AVERAGED:
                                 kt = (1.0 + eps) * kt
                             _add_slip(bl, si, sj, kt, nx, ny, nz, q_i, q_j, ROT)
+                        if not AVERAGED:
+                            _abs_rows(bl, 1, sq_mi, sq_ji, sq[kj, 0], sq[kj, 1], ROT, acc)
                 # row sums of |A| (mass-scaled), then reset the markers
-                inv_mi = ktab[ki, KC.INV_MASS]
-                inv_ji = ktab[ki, KC.INV_INERTIA]
-                st0 = far0
-                st1 = far1
-                st2 = far2
-                sr0 = 0.0
-                sr1 = 0.0
-                sr2 = 0.0
-                ut0 = 0.0
-                ut1 = 0.0
-                ut2 = 0.0
-                ur0 = 0.0
-                ur1 = 0.0
-                ur2 = 0.0
-                for s in range(cnt[0]):
-                    kk = kind[idt[s]]
-                    sm = sqrt(inv_mi * ktab[kk, KC.INV_MASS])
-                    st0 += (abs(bl[s, 0, 0]) + abs(bl[s, 0, 1]) + abs(bl[s, 0, 2])) * sm
-                    st1 += (abs(bl[s, 1, 0]) + abs(bl[s, 1, 1]) + abs(bl[s, 1, 2])) * sm
-                    st2 += (abs(bl[s, 2, 0]) + abs(bl[s, 2, 1]) + abs(bl[s, 2, 2])) * sm
-                    if ROT:
-                        smj = sqrt(inv_mi * ktab[kk, KC.INV_INERTIA])
-                        sjm = sqrt(inv_ji * ktab[kk, KC.INV_MASS])
-                        sjj = sqrt(inv_ji * ktab[kk, KC.INV_INERTIA])
-                        sr0 += (abs(bl[s, 0, 3]) + abs(bl[s, 0, 4]) + abs(bl[s, 0, 5])) * smj
-                        sr1 += (abs(bl[s, 1, 3]) + abs(bl[s, 1, 4]) + abs(bl[s, 1, 5])) * smj
-                        sr2 += (abs(bl[s, 2, 3]) + abs(bl[s, 2, 4]) + abs(bl[s, 2, 5])) * smj
-                        ut0 += (abs(bl[s, 3, 0]) + abs(bl[s, 3, 1]) + abs(bl[s, 3, 2])) * sjm
-                        ut1 += (abs(bl[s, 4, 0]) + abs(bl[s, 4, 1]) + abs(bl[s, 4, 2])) * sjm
-                        ut2 += (abs(bl[s, 5, 0]) + abs(bl[s, 5, 1]) + abs(bl[s, 5, 2])) * sjm
-                        ur0 += (abs(bl[s, 3, 3]) + abs(bl[s, 3, 4]) + abs(bl[s, 3, 5])) * sjj
-                        ur1 += (abs(bl[s, 4, 3]) + abs(bl[s, 4, 4]) + abs(bl[s, 4, 5])) * sjj
-                        ur2 += (abs(bl[s, 5, 3]) + abs(bl[s, 5, 4]) + abs(bl[s, 5, 5])) * sjj
-                out[i, 0] = st0
-                out[i, 1] = sr0
-                out[i, 2] = st1
-                out[i, 3] = sr1
-                out[i, 4] = st2
-                out[i, 5] = sr2
-                out[i, 6] = ut0
-                out[i, 7] = ur0
-                out[i, 8] = ut1
-                out[i, 9] = ur1
-                out[i, 10] = ut2
-                out[i, 11] = ur2
-                for s in range(cnt[0]):
-                    mk[idt[s]] = -1
+                if AVERAGED:
+                    for s_ in range(cnt[0]):
+                        kk = kind[idt[s_]]
+                        _abs_rows(bl, s_, sq_mi, sq_ji, sq[kk, 0], sq[kk, 1], ROT, acc)
+                    for s_ in range(cnt[0]):
+                        mk[idt[s_]] = -1
+                else:
+                    _abs_rows(bl, 0, sq_mi, sq_ji, sq_mi, sq_ji, ROT, acc)
+                acc[0] += far0
+                acc[2] += far1
+                acc[4] += far2
+                for a in range(12):
+                    out[i, a] = acc[a]
 
     return rows_pass
 
 
 _ROWS: dict = {}
+_DIRECT: dict = {}
+
+
+def _direct_kernel(shear, explicit, bending, contact):
+    key = (shear, explicit, bending, contact)
+    if key not in _DIRECT:
+        _DIRECT[key] = build_direct_rows(*key)
+    return _DIRECT[key]
 
 
 def _rows_kernel(shear, explicit, averaged, bending, contact):
@@ -616,37 +638,81 @@ def _kappa_contacts(ptr, idx, pos, kind, ktab, xi_bar, mu, kappa):
 
 @numba.njit(**JIT_FLAGS)
 def _max_rows(rows, w):
-    """max over automata of the weighted row bound (1/s²)."""
+    """max over automata of the weighted row bound at rotational weight w (1/s²). Serial:
+    a search calls it ~20 times, and a parallel region per call costs more than it saves
+    on a shared machine (0.3 ms per 10⁵ automata)."""
     best = 0.0
+    iw = 1.0 / w
     for i in range(rows.shape[0]):
         for r in range(3):
             v = max(rows[i, 2 * r] + w * rows[i, 2 * r + 1],
-                    rows[i, 6 + 2 * r] / w + rows[i, 7 + 2 * r])
+                    rows[i, 6 + 2 * r] * iw + rows[i, 7 + 2 * r])
             if v > best:
                 best = v
     return best
 
 
-def best_weight(rows: np.ndarray, rotation: bool) -> tuple:
-    """(λ bound, w): the rotational weight minimising the max row bound (convex in w:
-    golden-section search on log w)."""
+@numba.njit(**JIT_FLAGS)
+def _pool(rows, pooled):
+    """Per automaton the elementwise max of its three translational lines (a, b) and three
+    rotational ones (e, f): max(a + w b, e/w + f) over its rows ≤ that of the pooled line
+    pair, at every w."""
+    for i in range(rows.shape[0]):
+        pooled[i, 0] = max(rows[i, 0], rows[i, 2], rows[i, 4])
+        pooled[i, 1] = max(rows[i, 1], rows[i, 3], rows[i, 5])
+        pooled[i, 2] = max(rows[i, 6], rows[i, 8], rows[i, 10])
+        pooled[i, 3] = max(rows[i, 7], rows[i, 9], rows[i, 11])
+
+
+@numba.njit(**JIT_FLAGS)
+def _max_pooled(pooled, w):
+    best = 0.0
+    iw = 1.0 / w
+    for i in range(pooled.shape[0]):
+        v = max(pooled[i, 0] + w * pooled[i, 1], pooled[i, 2] * iw + pooled[i, 3])
+        if v > best:
+            best = v
+    return best
+
+
+def best_weight(rows: np.ndarray, rotation: bool, pooled: np.ndarray | None = None,
+                tol: float = 1e-4) -> tuple:
+    """(λ bound, w): the rotational weight w minimising F(w) = max over scalar rows of the
+    weighted Gershgorin row sum, and F there. Translational rows give lines a + w b,
+    increasing in w, rotational ones e/w + f, decreasing: F is convex in log w. The search
+    (golden section on log w over [1e-3, 1e3] to ``tol``) runs on each automaton's pooled
+    lines (_pool: 4 numbers instead of 12, an upper envelope of its rows); the bound
+    returned is the exact F at the weight found, one pass over the full rows — rigorous
+    whatever w, deterministic for a given state, within the pooled optimum's tightness."""
     if not rotation:
         return float(_max_rows(rows, 1.0)), 1.0
+    if pooled is None or pooled.shape[0] != rows.shape[0]:
+        pooled = np.empty((rows.shape[0], 4))
+    _pool(rows, pooled)
     lo, hi = np.log(1e-3), np.log(1e3)
     phi = 0.5 * (np.sqrt(5.0) - 1.0)
     a, b = hi - phi * (hi - lo), lo + phi * (hi - lo)
-    fa, fb = _max_rows(rows, np.exp(a)), _max_rows(rows, np.exp(b))
-    for _ in range(40):
+    fa, fb = _max_pooled(pooled, np.exp(a)), _max_pooled(pooled, np.exp(b))
+    while hi - lo > tol:
         if fa <= fb:
             hi, b, fb = b, a, fa
             a = hi - phi * (hi - lo)
-            fa = _max_rows(rows, np.exp(a))
+            fa = _max_pooled(pooled, np.exp(a))
         else:
             lo, a, fa = a, b, fb
             b = lo + phi * (hi - lo)
-            fb = _max_rows(rows, np.exp(b))
+            fb = _max_pooled(pooled, np.exp(b))
     w = float(np.exp(a if fa <= fb else b))
-    return float(min(fa, fb)), w
+    return float(_max_rows(rows, w)), w
+
+
+def _kind_columns(ktab) -> np.ndarray:
+    """Per kind (√(1/m), √(1/J), g = Ω0 D G / N): the row pass's per-kind factors."""
+    out = np.empty((ktab.shape[0], 3))
+    out[:, 0] = np.sqrt(ktab[:, KC.INV_MASS])
+    out[:, 1] = np.sqrt(ktab[:, KC.INV_INERTIA])
+    out[:, 2] = ktab[:, KC.OMEGA0] * ktab[:, KC.DIM] * ktab[:, KC.G] / ktab[:, KC.NDIR]
+    return out
 
 
 class Workspace:
@@ -667,6 +733,8 @@ class Workspace:
         self.L = np.zeros((t, 4, 3, 3))
         self.T = np.zeros((t, 2, 3, 3))
         self.lo = np.linspace(0, n, t + 1).astype(np.int64)
+        self.chunks = np.linspace(0, n, 8 * t + 1).astype(np.int64)   # closed-form pass
+        self.pooled = np.zeros((n, 4))   # per automaton pooled lines (best_weight)
 
     def resize(self, width: int) -> None:
         """Local slots per row: the two-hop neighbourhood (+ contacts)."""
@@ -676,9 +744,13 @@ class Workspace:
             self.blk = np.zeros((self.threads, width, 6, 6))
 
 
-def stiffness_bound(system, ws: Workspace | None = None, eps: float = 1.0) -> tuple:
+def stiffness_bound(system, ws: Workspace | None = None, eps: float = 1.0,
+                    method: str = "auto") -> tuple:
     """Upper bound on λ_max(M⁻¹K) (1/s²) of ``system`` at its current state.
 
+    ``method``: "auto" — the closed-form row pass (kernels/stable_rows.py) unless rotation
+    is averaged, whose spin couplings reach two hops and need the slot-based pass; "slots" —
+    the slot-based pass always (same rows to round-off; kept as its cross-check).
     Returns (StableBound, Workspace); pass the workspace back to re-derive without
     allocating.
     """
@@ -717,11 +789,20 @@ def stiffness_bound(system, ws: Workspace | None = None, eps: float = 1.0) -> tu
     else:
         c_ptr, c_idx, c_pair, c_hist = (np.zeros(n + 1, np.int32), np.zeros(1, np.int32),
                                         np.zeros(1, np.int32), np.zeros((1, 5)))
-    rows_pass = _rows_kernel(shear, explicit, averaged, bending, cl is not None)
     hist = system.history if system.n_pairs else np.zeros((1, 6))
+    if not averaged and method == "auto":
+        rows_direct = _direct_kernel(shear, explicit, bending, cl is not None)
+        rows_direct(pos, system.nbr, system.nbr_pair, system.n_nbr, system.kind, system.ktab,
+                    system.shift, periodic, iface, hist, ws.xi_bar, ws.coef_c, ws.w_sum,
+                    ws.far_sum, c_ptr, c_idx, c_pair, c_hist, system.mu_table,
+                    _kind_columns(system.ktab), ws.chunks, ws.rows)
+        lam, w = best_weight(ws.rows, explicit, ws.pooled)
+        return StableBound(lam=lam, weight=w, seconds=time.perf_counter() - t0, rows=ws.rows), ws
+    rows_pass = _rows_kernel(shear, explicit, averaged, bending, cl is not None)
     rows_pass(pos, system.nbr, system.nbr_pair, system.n_nbr, system.kind, system.ktab,
               system.shift, periodic, iface, hist, system.pair_i, ws.xi_bar, ws.coef_c, ws.w_sum,
               ws.ginv, ws.far_sum, ws.kappa, c_ptr, c_idx, c_pair, c_hist, system.mu_table, ws.marker,
-              ws.ids, ws.blk, ws.L, ws.T, ws.lo, eps, ws.rows)
-    lam, w = best_weight(ws.rows, explicit)
+              ws.ids, ws.blk, ws.L, ws.T, ws.lo, eps,
+              _kind_columns(system.ktab), ws.rows)
+    lam, w = best_weight(ws.rows, explicit, ws.pooled)
     return StableBound(lam=lam, weight=w, seconds=time.perf_counter() - t0, rows=ws.rows), ws

@@ -335,3 +335,44 @@ def test_contact_list_rebuild_rederives_and_stops_a_step_that_became_unstable():
     s.contacts.invalidate()
     with pytest.raises(NumericalError, match="stable limit fell to"):
         s.advance(1)
+
+
+@pytest.mark.parametrize("build, label", [
+    (lambda: _pressed_pair(SOFT), "pressed contact steel/aluminium"),
+    (lambda: _pressed_pair(SOFT, rotation="none"), "pressed contact, rotation none"),
+    (lambda: _cracked(), "fractured body"),
+])
+def test_closed_form_rows_equal_the_slot_rows(build, label):
+    """The closed-form row pass (kernels/stable_rows.py) against the slot-based one that
+    assembles every 6×6 block before taking absolute values: the same rows to round-off, with
+    contacts, two materials, stored shear and crack faces. Measured max relative difference
+    ~6e-16 (bulk cubes); 1e-12 allowed."""
+    from mca import stable
+    s = build()
+    s.advance(20)                                 # shear history and contact history in
+    assert np.abs(s.history[:, :3]).max() > 0
+    direct, _ = stable.stiffness_bound(s)
+    rows_direct = direct.rows.copy()
+    slots, _ = stable.stiffness_bound(s, method="slots")
+    rel = np.abs(rows_direct - slots.rows).max() / np.abs(slots.rows).max()
+    print(f"{label}: rows max rel diff {rel:.2e}, bound {direct.lam:.6e} vs {slots.lam:.6e}")
+    assert rel < 1e-12
+    assert direct.lam == pytest.approx(slots.lam, rel=1e-9)
+
+
+def test_closed_form_rows_equal_the_slot_rows_with_interface_bonds():
+    """Same check across a mixed-packing interface (own areas, rest offsets, weights)."""
+    from mca import stable
+    lower = Body("lower", ((0, 0, 0), (2 * D, 2 * D, 2 * D)), STEEL, "sc", D, group="g")
+    z0 = 2 * D + 1.05 * 0.5 * (D + D / np.sqrt(2))
+    upper = Body("upper", ((0, 0, z0), (2 * D, 2 * D, z0 + 1.5 * D)), SOFT, "fcc", D / np.sqrt(2),
+                 group="g", origin=(0, 0, z0))
+    s = System([lower, upper], parallel=False)
+    s.set_dt(0.05 * s.stable_dt())
+    s.half_step_velocities[:] = 1e-2 * np.random.default_rng(3).standard_normal((s.n, 3))
+    s.advance(20)
+    direct, _ = stable.stiffness_bound(s)
+    rows_direct = direct.rows.copy()
+    slots, _ = stable.stiffness_bound(s, method="slots")
+    rel = np.abs(rows_direct - slots.rows).max() / np.abs(slots.rows).max()
+    assert rel < 1e-12, rel
