@@ -72,23 +72,27 @@ class StableBound:
         seconds: wall time of the assembly, s.
         rows: (n, 12) per automaton and scalar row (3 translational, then 3 rotational)
             the sums of |A| over translational and over rotational columns, 1/s².
+        rows_recomputed: rows computed for this bound (n for a full pass; fewer for an
+            incremental re-derivation).
     """
 
     lam: float
     weight: float
     seconds: float
     rows: np.ndarray
+    rows_recomputed: int = 0
 
 
 # --------------------------------------------------------------------------- pass A
 @numba.njit(**_PAR)
-def _star_pass(pos, nbr, nbr_pair, n_nbr, kind, ktab, shift, periodic, iface, averaged,
+def _star_pass(idx, pos, nbr, nbr_pair, n_nbr, kind, ktab, shift, periodic, iface, averaged,
                xi_bar, coef_c, w_sum, ginv, far_sum):
     """Per automaton i: mean strain ξ̄_i (−), the many-body coefficient 2C_i (J), the
     vector Σ_j m_ij β_ij n_ij (1/m) and, for averaged rotation, I_g⁻¹ (packed xx yy zz xy xz
     yz, 1/m²). ``iface``: interface bonds present (rest offsets, weights m of the per-pair
-    table, System._bonds); else every m is 1."""
-    for i in prange(pos.shape[0]):
+    table, System._bonds); else every m is 1. For the automata ``idx`` only."""
+    for q in prange(idx.shape[0]):
+        i = idx[q]
         ki = kind[i]
         m = n_nbr[i]
         linked = 0.0
@@ -715,6 +719,11 @@ def _kind_columns(ktab) -> np.ndarray:
     return out
 
 
+def _copy_into(dst, src):
+    dst[:] = src
+    return dst
+
+
 class Workspace:
     """Buffers of the bound for one system (allocated once, reused on re-derivation)."""
 
@@ -733,7 +742,9 @@ class Workspace:
         self.L = np.zeros((t, 4, 3, 3))
         self.T = np.zeros((t, 2, 3, 3))
         self.lo = np.linspace(0, n, t + 1).astype(np.int64)
-        self.chunks = np.linspace(0, n, 8 * t + 1).astype(np.int64)   # closed-form pass
+        self.all = np.arange(n, dtype=np.int64)
+        self.x_ref = None                # positions of the last full pass
+        self.members = None              # automata with listed contacts at the last bound
         self.pooled = np.zeros((n, 4))   # per automaton pooled lines (best_weight)
 
     def resize(self, width: int) -> None:
@@ -744,15 +755,79 @@ class Workspace:
             self.blk = np.zeros((self.threads, width, 6, 6))
 
 
+@numba.njit(**JIT_FLAGS)
+def _grow(mask, nbr, n_nbr, out):
+    """out = mask ∪ the linked neighbours of mask (bool arrays)."""
+    for i in range(mask.shape[0]):
+        out[i] = out[i] or mask[i]
+        if mask[i]:
+            for k in range(n_nbr[i]):
+                out[nbr[i, k]] = True
+
+
+@numba.njit(**JIT_FLAGS)
+def _moved_pairs(x, x_ref, pair_i, pair_j, tol, flag):
+    """flag both ends of every linked pair whose relative position moved more than ``tol``
+    (m, any component) since ``x_ref``: its stretch or turn changed its rows; rigid
+    translation does not count (a periodic image shift is the same at both states)."""
+    for p in range(pair_i.shape[0]):
+        i = pair_i[p]
+        j = pair_j[p]
+        for c in range(3):
+            if abs((x[j, c] - x[i, c]) - (x_ref[j, c] - x_ref[i, c])) > tol:
+                flag[i] = True
+                flag[j] = True
+                break
+
+
+#: incremental re-derivation: recomputed are the rows of the broken bonds' ends, of the
+#: automata with a linked pair whose relative position moved more than DRIFT_TOL · (smallest
+#: radius) since the last full pass, and of their neighbours, plus every automaton with a
+#: listed contact; a full pass instead when that is more than INCREMENTAL_MAX_FRACTION of them
+INCREMENTAL_MAX_FRACTION = 0.3
+DRIFT_TOL = 1e-3
+
+
+def _incremental_rows(system, ws, changed, members_now):
+    """The automata whose rows must be recomputed after the bonds of ``changed`` broke and
+    the contact list changed, and those whose star values (mean strain, many-body
+    coefficients) feed them; None when a full pass is due (no previous pass, or more than
+    INCREMENTAL_MAX_FRACTION of the rows)."""
+    n = system.n
+    if ws.x_ref is None or ws.x_ref.shape[0] != n or changed is None:
+        return None
+    a_min = float(system.ktab[:, KC.A].min())
+    ends = np.zeros(n, np.bool_)
+    ends[np.asarray(changed, np.int64)] = True
+    _moved_pairs(system.positions, ws.x_ref, system.pair_i, system.pair_j, DRIFT_TOL * a_min,
+                 ends)
+    rows = np.zeros(n, np.bool_)
+    _grow(ends, system.nbr, system.n_nbr, rows)          # their rows: ends and neighbours
+    if members_now is not None:
+        rows |= members_now
+    if ws.members is not None:
+        rows |= ws.members
+    if rows.sum() > INCREMENTAL_MAX_FRACTION * n:
+        return None
+    star = np.zeros(n, np.bool_)
+    _grow(rows, system.nbr, system.n_nbr, star)          # the star values those rows read
+    return np.flatnonzero(rows), np.flatnonzero(star)
+
+
 def stiffness_bound(system, ws: Workspace | None = None, eps: float = 1.0,
-                    method: str = "auto") -> tuple:
+                    method: str = "auto", changed=None) -> tuple:
     """Upper bound on λ_max(M⁻¹K) (1/s²) of ``system`` at its current state.
 
     ``method``: "auto" — the closed-form row pass (kernels/stable_rows.py) unless rotation
     is averaged, whose spin couplings reach two hops and need the slot-based pass; "slots" —
     the slot-based pass always (same rows to round-off; kept as its cross-check).
+    ``changed``: with the workspace of the previous bound, the automata whose linked pairs
+    changed since (the ends of broken bonds; empty for a contact-list rebuild only): only
+    the rows that can differ are recomputed — the ends and their neighbours, and every
+    automaton with a listed contact now or at the previous bound — with the star values they
+    read (_incremental_rows; a full pass when that is not safe). None: a full pass.
     Returns (StableBound, Workspace); pass the workspace back to re-derive without
-    allocating.
+    allocating. ``StableBound.rows_recomputed`` says how many rows were computed.
     """
     t0 = time.perf_counter()
     cfg = system.physics().kernel
@@ -774,7 +849,19 @@ def stiffness_bound(system, ws: Workspace | None = None, eps: float = 1.0,
     periodic = system.periodic is not None
     pos = system.positions
     iface = system.n_interface_bonds > 0
-    _star_pass(pos, system.nbr, system.nbr_pair, system.n_nbr, system.kind, system.ktab,
+    members_now = None
+    if cl is not None:
+        members_now = np.diff(cl.ptr) > 0
+    sub = None
+    if not averaged and method == "auto":
+        sub = _incremental_rows(system, ws, changed, members_now)
+    if sub is None:
+        row_idx = star_idx = ws.all
+        ws.x_ref = pos.copy() if ws.x_ref is None else _copy_into(ws.x_ref, pos)
+    else:
+        row_idx, star_idx = sub
+    ws.members = members_now
+    _star_pass(star_idx, pos, system.nbr, system.nbr_pair, system.n_nbr, system.kind, system.ktab,
                system.shift, periodic, iface, averaged, ws.xi_bar, ws.coef_c, ws.w_sum, ws.ginv,
                ws.far_sum)
     if averaged:      # without shear the linked pairs have no slip spring (only contacts)
@@ -792,12 +879,14 @@ def stiffness_bound(system, ws: Workspace | None = None, eps: float = 1.0,
     hist = system.history if system.n_pairs else np.zeros((1, 6))
     if not averaged and method == "auto":
         rows_direct = _direct_kernel(shear, explicit, bending, cl is not None)
-        rows_direct(pos, system.nbr, system.nbr_pair, system.n_nbr, system.kind, system.ktab,
+        lo = np.linspace(0, row_idx.shape[0], 8 * ws.threads + 1).astype(np.int64)
+        rows_direct(row_idx, pos, system.nbr, system.nbr_pair, system.n_nbr, system.kind, system.ktab,
                     system.shift, periodic, iface, hist, ws.xi_bar, ws.coef_c, ws.w_sum,
                     ws.far_sum, c_ptr, c_idx, c_pair, c_hist, system.mu_table,
-                    _kind_columns(system.ktab), ws.chunks, ws.rows)
+                    _kind_columns(system.ktab), lo, ws.rows)
         lam, w = best_weight(ws.rows, explicit, ws.pooled)
-        return StableBound(lam=lam, weight=w, seconds=time.perf_counter() - t0, rows=ws.rows), ws
+        return StableBound(lam=lam, weight=w, seconds=time.perf_counter() - t0, rows=ws.rows,
+                           rows_recomputed=int(row_idx.shape[0])), ws
     rows_pass = _rows_kernel(shear, explicit, averaged, bending, cl is not None)
     rows_pass(pos, system.nbr, system.nbr_pair, system.n_nbr, system.kind, system.ktab,
               system.shift, periodic, iface, hist, system.pair_i, ws.xi_bar, ws.coef_c, ws.w_sum,
@@ -805,4 +894,5 @@ def stiffness_bound(system, ws: Workspace | None = None, eps: float = 1.0,
               ws.ids, ws.blk, ws.L, ws.T, ws.lo, eps,
               _kind_columns(system.ktab), ws.rows)
     lam, w = best_weight(ws.rows, explicit, ws.pooled)
-    return StableBound(lam=lam, weight=w, seconds=time.perf_counter() - t0, rows=ws.rows), ws
+    return StableBound(lam=lam, weight=w, seconds=time.perf_counter() - t0, rows=ws.rows,
+                       rows_recomputed=n), ws

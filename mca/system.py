@@ -172,6 +172,7 @@ class System:
         self._history_current = True  # the pair history is at t_n, not t_{n-1}
         self._dt = None
         self._dt_limit = None            # cached stable limit (s) and what it was derived for
+        self._stable_changed = None      # ends of bonds broken since (None: derive in full)
         self._stable_at = None
         self._dt_requested = None        # set_dt's step; advance may run below it (kinematic)
         self.dt_log = []                 # [(step, dt_old, dt_new, v_max, reason)] changes
@@ -610,8 +611,18 @@ class System:
         return (getattr(self, "_pairs_version", 0), None if cl is None else cl.n_builds)
 
     def _derive_stable(self) -> None:
+        """Derive the limit: incrementally (only the rows that can differ, mca/stable.py)
+        when the bound is stale because bonds broke or the contact list was rebuilt since
+        the last one; in full after construction, set_weights and restore."""
         from . import stable
-        bound, self._stable_ws = stable.stiffness_bound(self, getattr(self, "_stable_ws", None))
+        changed = self._stable_changed
+        if changed is not None:
+            changed = (np.concatenate(changed) if changed else np.zeros(0, np.int64))
+        if self._dt_limit is None:
+            changed = None
+        bound, self._stable_ws = stable.stiffness_bound(self, getattr(self, "_stable_ws", None),
+                                                        changed=changed)
+        self._stable_changed = []
         self.stable_bound = bound
         omega_max = np.sqrt(bound.lam * self._weight_stiffness_ratio())
         dt = 2.0 / omega_max
@@ -763,7 +774,7 @@ class System:
             return 0
         before = diagnostics.energies(self, snap)["total"]
         self._broken_pairs.append(np.c_[np.full(len(lost), step), lost].astype(np.int64))
-        self._set_pairs(pi, pj, kept[0], kept[1] if per_pair_shift else None)
+        self._remove_pairs(pi, pj, kept, lost, per_pair_shift)
         self._kick_across_the_break(snap, diagnostics.evaluate(self))
         # the energy drops at fixed positions and velocities by what the removed bonds held
         # beyond what their faces keep as contact springs (a bond broken in compression stays
@@ -771,6 +782,15 @@ class System:
         # fracture stays the conserved sum
         self.fracture_energy += before - diagnostics.energies(self, diagnostics.evaluate(self))["total"]
         return len(lost)
+
+    def _remove_pairs(self, pi, pj, kept, lost, per_pair_shift) -> None:
+        """Keep the pairs (pi, pj) with their rows ``kept`` (history, and per-pair shifts when
+        ``per_pair_shift``); ``lost`` (k, 2) are the removed ones, whose ends are all the stable
+        bound needs to re-derive incrementally."""
+        changed = self._stable_changed
+        self._set_pairs(pi, pj, kept[0], kept[1] if per_pair_shift else None)
+        if changed is not None:          # the stable bound: only the broken bonds' rows change
+            self._stable_changed = changed + [np.asarray(lost, np.int64).ravel()]
 
     def _kick_across_the_break(self, old, new) -> None:
         """Bonds broken at t_n: the kick v^{n+1/2} = v^{n−1/2} + (dt_prev + dt)/2 · F^n/m̃ spans
@@ -801,6 +821,7 @@ class System:
 
     def _set_pairs(self, pi, pj, hist, shift=None) -> None:
         self._pairs_version = getattr(self, "_pairs_version", 0) + 1   # stale stable limit
+        self._stable_changed = None      # derived in full unless the caller says what changed
         self.pair_i = np.ascontiguousarray(pi, dtype=np.int32)
         self.pair_j = np.ascontiguousarray(pj, dtype=np.int32)
         self._h = [np.ascontiguousarray(hist, dtype=np.float64), np.zeros_like(hist)]

@@ -68,15 +68,17 @@ def _neighbour_rows(nx, ny, nz, kd, kt, vx, vy, vz, ux, uy, uz, q_i, q_j, kr, sm
 
 def build_direct_rows(SHEAR, EXPLICIT, BENDING, CONTACT):
     """The closed-form row pass for one set of active laws (closure constants); arguments
-    and output as mca/stable.py's slot-based pass (without averaged rotation)."""
+    and output as mca/stable.py's slot-based pass (without averaged rotation), for the rows
+    of the automata ``idx`` only (``lo``: chunk bounds into idx, a few per thread)."""
     ROT = EXPLICIT
 
     @numba.njit(**_PAR)
-    def rows_direct(pos, nbr, nbr_pair, n_nbr, kind, ktab, shift, periodic, iface, hist,
+    def rows_direct(idx, pos, nbr, nbr_pair, n_nbr, kind, ktab, shift, periodic, iface, hist,
                     xi_bar, coef_c, w_sum, far_sum, c_ptr, c_idx, c_pair, c_hist, mu, sq, lo, out):
         for t in prange(lo.shape[0] - 1):
             acc = np.zeros(12)
-            for i in range(lo[t], lo[t + 1]):
+            for q in range(lo[t], lo[t + 1]):
+                i = idx[q]
                 for a in range(12):
                     acc[a] = 0.0
                 ki = kind[i]

@@ -376,3 +376,73 @@ def test_closed_form_rows_equal_the_slot_rows_with_interface_bonds():
     slots, _ = stable.stiffness_bound(s, method="slots")
     rel = np.abs(rows_direct - slots.rows).max() / np.abs(slots.rows).max()
     assert rel < 1e-12, rel
+
+
+def _break_region(s, centre, radius):
+    """Remove the linked pairs with both ends within ``radius`` of ``centre`` the way bond
+    breaking does (System._remove_pairs: pairs compacted, the ends handed to the bound)."""
+    x = s.positions
+    near = np.linalg.norm(x - np.asarray(centre), axis=1) < radius
+    cut = near[s.pair_i] & near[s.pair_j]
+    lost = np.c_[s.pair_i[cut], s.pair_j[cut]]
+    s._fracture.total += int(cut.sum())
+    s._remove_pairs(s.pair_i[~cut], s.pair_j[~cut], [s.history[~cut]], lost, False)
+    return int(cut.sum())
+
+
+def _strong_block(n=12, rotation="explicit"):
+    mat = Material(K=170e9, G=79e9, rho=7800.0, name="steel", strength=1e9)
+    s = System([Body("block", ((0, 0, 0), ((n - 1) * D,) * 3), mat, "sc", D)],
+               rotation=rotation, parallel=False)
+    s.set_dt(0.5 * s.stable_dt())
+    return s
+
+
+@pytest.mark.parametrize("rotation", ["explicit", "none"])
+def test_rederivation_after_bond_breaking_is_incremental_and_equals_a_full_pass(rotation):
+    """Bonds broken inside a block (12³ SC, at rest): the limit is re-derived from the rows
+    that can differ only — the broken bonds' ends and their neighbours, and the automata with
+    listed contacts (the new crack faces) — and equals a full pass at the same state (the
+    other rows do not depend on the removed bonds). Measured: 12 bonds removed (a ball of
+    1.6 d), 32 of 1728 rows recomputed, rows equal to 2e-16 relative (the kept rows are from
+    the pass two steps earlier), λ_inc = λ_full."""
+    from mca import stable
+    s = _strong_block(rotation=rotation)
+    s.advance(2)
+    lost = _break_region(s, (5.5 * D,) * 3, 1.6 * D)
+    s.stable_dt()
+    b = s.stable_bound
+    full, _ = stable.stiffness_bound(s)                 # fresh workspace: a full pass
+    print(f"{rotation}: {lost} bonds removed, {b.rows_recomputed} of {s.n} rows recomputed, "
+          f"lam_inc/lam_full - 1 = {b.lam / full.lam - 1:.2e}")
+    assert 0 < b.rows_recomputed < 0.1 * s.n
+    assert np.abs(b.rows - full.rows).max() < 1e-14 * np.abs(full.rows).max()
+    assert b.lam == pytest.approx(full.lam, rel=1e-14)
+
+
+def test_rederivation_after_motion_recomputes_the_moved_rows():
+    """After a thermal-noise run the pairs whose relative positions moved more than 1e-3 of a
+    radius have their rows recomputed too (with their neighbours): the rows kept differ from
+    a full pass's only by motions below that. Thermal noise 1e-3 m/s for 20 steps: measured
+    λ_inc/λ_full − 1 = −1.5e-7, 32 of 1728 rows recomputed."""
+    from mca import stable
+    s = _strong_block()
+    s.half_step_velocities[:] = 1e-3 * np.random.default_rng(0).standard_normal((s.n, 3))
+    s.advance(20)
+    _break_region(s, (5.5 * D,) * 3, 1.6 * D)
+    s.stable_dt()
+    b = s.stable_bound
+    full, _ = stable.stiffness_bound(s)
+    rel = b.lam / full.lam - 1
+    print(f"noise run: {b.rows_recomputed} of {s.n} rows recomputed, lam_inc/lam_full - 1 = {rel:.2e}")
+    assert 0 < b.rows_recomputed < 0.1 * s.n
+    assert abs(rel) < 5e-7
+
+
+def test_too_many_changed_rows_fall_back_to_a_full_pass():
+    from mca import stable
+    s = _strong_block(8)
+    s.advance(2)
+    _break_region(s, (3.5 * D,) * 3, 3.0 * D)          # most of the block
+    s.stable_dt()
+    assert s.stable_bound.rows_recomputed == s.n
