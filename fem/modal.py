@@ -41,6 +41,8 @@ class ModalResult:
     wall_s: dict[str, float] = field(default_factory=dict)
     files: list[str] = field(default_factory=list)
     shares: list[dict[str, float]] = field(default_factory=list)
+    #: (nev, n, 3) mode shapes at ``sample_points`` (the labelled, aligned modes), if asked
+    sampled: np.ndarray | None = None
 
 
 def _assemble(V, K_mod, G_mod, rho, bcs):
@@ -86,7 +88,8 @@ def _free_shift(K, M) -> float:
 
 
 def modal_analysis(tmesh, K: float, G: float, rho: float, fixed=("x-min",), degree: int = 2,
-                   nev: int = 10, output_dir: str | None = None, tol: float = 1e-10) -> ModalResult:
+                   nev: int = 10, output_dir: str | None = None, tol: float = 1e-10,
+                   rollers=None, sample_points=None) -> ModalResult:
     """Lowest ``nev`` eigenfrequencies and mode shapes of a linear elastic body (collective).
 
     Args:
@@ -98,6 +101,11 @@ def modal_analysis(tmesh, K: float, G: float, rho: float, fixed=("x-min",), degr
         output_dir: write ``modes.xdmf`` (P1 shapes, max |u| = 1, "time" = mode index) there
             (a path ending in ``.xdmf`` is used as the file name).
         tol: SLEPc relative tolerance.
+        rollers: optional ``{face name: components}`` (0, 1, 2 = x, y, z) held at zero on
+            that face (a roller or sliding support); with no ``fixed`` face the body keeps
+            rigid motions along the free components (negative shift, label ``rigid``).
+        sample_points: optional (n, 3) points (m): the modes' values there (fem.sample) are
+            returned as ``sampled``.
 
     Returns:
         ModalResult.
@@ -121,6 +129,12 @@ def modal_analysis(tmesh, K: float, G: float, rho: float, fixed=("x-min",), degr
     if fixed:
         dofs = fem.locate_dofs_topological(V, msh.topology.dim - 1, facets.astype(np.int32))
         bcs = [fem.dirichletbc(np.zeros(3, dtype=PETSc.ScalarType), dofs, V)]
+    for name, comps in (rollers or {}).items():
+        rfacets = tmesh.facets(name).astype(np.int32)
+        for c in comps:
+            sub = V.sub(int(c))
+            rdofs = fem.locate_dofs_topological(sub, msh.topology.dim - 1, rfacets)
+            bcs.append(fem.dirichletbc(PETSc.ScalarType(0.0), rdofs, sub))
     Kmat, Mmat = _assemble(V, K, G, rho, bcs)
     shift = 0.0 if fixed else _free_shift(Kmat, Mmat)
     wall["assemble"] = time.perf_counter() - t0
@@ -142,6 +156,12 @@ def modal_analysis(tmesh, K: float, G: float, rho: float, fixed=("x-min",), degr
     freqs = [math.sqrt(max(lam, 0.0)) / (2.0 * math.pi) for lam in lams]
     labels, shares, modes = label_modes(V, Mmat, Kmat, freqs, modes, rigid=not fixed)
     wall["label"] = time.perf_counter() - t0
+    sampled = None
+    if sample_points is not None:
+        from fem.sample import PointSampler
+
+        sampler = PointSampler(msh, sample_points)
+        sampled = np.stack([sampler.values(u) for u in modes])
     files = []
     if output_dir:
         t0 = time.perf_counter()
@@ -154,7 +174,7 @@ def modal_analysis(tmesh, K: float, G: float, rho: float, fixed=("x-min",), degr
     return ModalResult(
         frequencies_hz=freqs, labels=labels, dofs=imap.size_global * V.dofmap.index_map_bs,
         cells=msh.topology.index_map(3).size_global, degree=degree, relative_errors=errors,
-        wall_s=wall, files=files, shares=shares)
+        wall_s=wall, files=files, shares=shares, sampled=sampled)
 
 
 def _eigenpairs(eps, Kmat, V, nconv):
