@@ -419,5 +419,6 @@ def plot_case(path, case: dict):
         ax.set_xlabel(name)
         ax.set_ylabel("f / f_analytic")
         ax.legend(fontsize=6)
+    fig.subplots_adjust(wspace=0.3)
     fig.suptitle(f"{case['case']}: {case['description']}", fontsize=8)
     return atomic_write(Path(path), lambda tmp: fig.savefig(tmp, format="png"))
