@@ -22,7 +22,10 @@ length ``l``):
   the free component comes out at 0 Hz and is skipped). Linear elasticity and the automata
   (mass ∝ ρd³, stiffness ∝ E·d) both scale exactly with length at fixed d/l and h/l, so the
   rod is solved once at l = 1 m and every frequency divided by l (m): the three cases share
-  one solve (tests check the scaling against a direct solve at 60 nm).
+  one solve (tests check the scaling against a direct solve at 60 nm). The section
+  (``--rod-section``, default l/5) does not enter the formula; it does enter the automata's
+  error: the automata of a roller face are surface automata, and the rod's error at a given
+  d shrinks as the section widens (README, "Eigenfrequency study").
 
 Per mode: analytic, FEM per (degree, h), automata per (packing, d) with their relative
 differences to the FEM reference (highest degree, finest mesh) and to the formula, and the
@@ -56,6 +59,8 @@ CASES = ("cantilever",) + tuple(RODS)
 DEFAULT_D = {"cantilever": (0.25, 0.2, 0.1), "rod": (0.1, 0.05, 0.025)}
 DEFAULT_H = {"cantilever": (0.5, 0.25), "rod": (0.1, 0.05)}
 N_MODES = 10
+#: side of the rods' square section over their length
+ROD_SECTION = 0.2
 
 
 def material(given: dict) -> dict:
@@ -231,10 +236,11 @@ def run_setup(setup: Setup, size, mat, l_ref: float, d_list, h_list, degrees,
 
 
 def run_study(cases, d_list=None, h_list=None, degrees=(1, 2), packings=("sc", "fcc"),
-              rotation: str = "explicit") -> dict:
-    """The JSON-ready study of ``cases``."""
+              rotation: str = "explicit", rod_section: float = ROD_SECTION) -> dict:
+    """The JSON-ready study of ``cases`` (``rod_section``: side of the rods' square section
+    over l)."""
     t0 = time.perf_counter()
-    out = {"schema": SCHEMA, "rotation": rotation, "packings": list(packings),
+    out = {"schema": SCHEMA, "rotation": rotation, "packings": list(packings), "rod_section": rod_section,
            "degrees": sorted(degrees), "cases": []}
     unit_rod = {}
     for case in cases:
@@ -248,14 +254,14 @@ def run_study(cases, d_list=None, h_list=None, degrees=(1, 2), packings=("sc", "
             solved_size = list(size)
         else:
             length = RODS[case]
-            mat, size = material(ZRO2), (1.0, 0.2, 0.2)
+            mat, size = material(ZRO2), (1.0, rod_section, rod_section)
             ds, hs = d_list or DEFAULT_D["rod"], h_list or DEFAULT_H["rod"]
             key = (tuple(ds), tuple(hs))
             if key not in unit_rod:      # one solve at l = 1 m serves every rod (scaled by 1/l)
                 unit_rod[key] = [run_setup(s, size, mat, 1.0, ds, hs, degrees, packings, rotation)
                                  for s in rod_setups(mat, 1.0)]
             results = [_scaled(r, s, length) for r, s in zip(unit_rod[key], rod_setups(mat, length))]
-            desc = (f"ZrO2 rod l = {length * 1e9:g} nm, section l/5 x l/5, lateral rollers "
+            desc = (f"ZrO2 rod l = {length * 1e9:g} nm, section {rod_section:g} l square, lateral rollers "
                     "(1D wave exact); solved at l = 1 m, frequencies / l")
             solved_size = [length * v for v in size]
         out["cases"].append({
@@ -316,6 +322,9 @@ def register(sub) -> None:
     p.add_argument("--mesh-size", metavar="H1,H2,..", help="FEM element sizes as fractions "
                    "of l (default cantilever 0.5,0.25; rods 0.1,0.05); the finest with the "
                    "highest degree is the FEM reference")
+    p.add_argument("--rod-section", type=float, default=ROD_SECTION, metavar="S",
+                   help="rods: side of the square section over l (default 0.2; the formula is "
+                        "exact for any section, the automata's roller layer is not)")
     p.add_argument("--json", action="store_true", help="print the JSON result")
     p.add_argument("--output", metavar="DIR", help="write modes.json and the PNGs here "
                    "(a fresh numbered folder if DIR exists)")
@@ -335,7 +344,9 @@ def run(args) -> int:
     d_list = _floats(args.d, "--d") if args.d else None
     h_list = _floats(args.mesh_size, "--mesh-size") if args.mesh_size else None
     cases = args.case or list(CASES)
-    result = run_study(cases, d_list, h_list, degrees, packings, args.rotation)
+    if not 0 < args.rod_section <= 1:
+        raise InputError(f"--rod-section: a fraction of l in (0, 1], got {args.rod_section:g}")
+    result = run_study(cases, d_list, h_list, degrees, packings, args.rotation, args.rod_section)
     if args.output:
         result["files"] = write_outputs(args.output, result)
     if args.json:

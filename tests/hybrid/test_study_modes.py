@@ -91,7 +91,7 @@ def test_unit_rod_scaling_matches_a_direct_solve_at_60_nm(rod):
     i = next(k for k, lab in enumerate(res["labels"]) if lab.startswith("axial"))
     coating = next(c for c in rod["cases"] if c["case"] == "coating")
     scaled = _mca(_row(coating, "longitudinal fixed-free"), "sc", 0.1)["frequency_hz"]
-    assert res["frequencies_hz"][i] == pytest.approx(scaled, rel=1e-8)   # measured ~1e-12
+    assert res["frequencies_hz"][i] == pytest.approx(scaled, rel=1e-12)  # measured 3e-15
 
 
 def test_cantilever_small_instance(cantilever):
