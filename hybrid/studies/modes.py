@@ -424,8 +424,14 @@ def plot_case(path, case: dict):
             es = [e for e in row["fem"] if e["degree"] == deg and e["frequency_hz"]]
             ax_h.plot([e["h_over_l"] for e in es], [e["frequency_hz"] / ref for e in es], "s-",
                       label=f"{row['mode']} P{deg}")
-    for ax, name in ((ax_d, "automaton size d / l"), (ax_h, "element size h / l")):
+    from matplotlib.ticker import NullFormatter
+
+    for ax, name, ticks in ((ax_d, "automaton size d / l", case["d_over_l"]),
+                            (ax_h, "element size h / l", case["h_over_l"])):
         ax.set_xscale("log")
+        ax.set_xticks(sorted(ticks))
+        ax.set_xticklabels([f"{v:g}" for v in sorted(ticks)])
+        ax.xaxis.set_minor_formatter(NullFormatter())
         ax.axhline(1.0, color="k", lw=0.8)
         ax.set_xlabel(name)
         ax.set_ylabel("f / f_analytic")
