@@ -238,7 +238,18 @@ def run_setup(setup: Setup, size, mat, l_ref: float, d_list, h_list, degrees,
 def run_study(cases, d_list=None, h_list=None, degrees=(1, 2), packings=("sc", "fcc"),
               rotation: str = "explicit", rod_section: float = ROD_SECTION) -> dict:
     """The JSON-ready study of ``cases`` (``rod_section``: side of the rods' square section
-    over l)."""
+    over l).
+
+    Schema ``hybrid.study.modes/1``: ``{schema, rotation, packings, degrees, rod_section,
+    wall_s, cases: [{case, description, length_m, size_m, material, d_over_l, h_over_l,
+    modes: [{mode, setup, analytic_hz, analytic_source, fem_reference_hz,
+    fem: [{degree, h_over_l, mesh_size_m, frequency_hz, label, relative_to_analytic,
+    reference}], mca: [{packing, rotation, d_over_l, d_m, frequency_hz, label,
+    relative_to_fem, relative_to_analytic, mac}], order: {packing: {vs_fem, vs_analytic}}}],
+    runs: {setup: {fem: [{degree, h_over_l, dofs, cells, wall_s}], mca: [{packing, d_over_l,
+    automata, dofs, effective_size_over_l, mass_ratio, wall_s}]}}}]}`` (plus ``files`` with
+    ``--output``); a frequency, difference or MAC is null when the mode was not found.
+    """
     t0 = time.perf_counter()
     out = {"schema": SCHEMA, "rotation": rotation, "packings": list(packings), "rod_section": rod_section,
            "degrees": sorted(degrees), "cases": []}
