@@ -86,11 +86,13 @@ class StableBound:
 # --------------------------------------------------------------------------- pass A
 @numba.njit(**_PAR)
 def _star_pass(idx, pos, nbr, nbr_pair, n_nbr, kind, ktab, shift, periodic, iface, averaged,
-               xi_bar, coef_c, w_sum, ginv, far_sum):
+               st, ginv):
     """Per automaton i: mean strain ξ̄_i (−), the many-body coefficient 2C_i (J), the
     vector Σ_j m_ij β_ij n_ij (1/m) and, for averaged rotation, I_g⁻¹ (packed xx yy zz xy xz
     yz, 1/m²). ``iface``: interface bonds present (rest offsets, weights m of the per-pair
-    table, System._bonds); else every m is 1. For the automata ``idx`` only."""
+    table, System._bonds); else every m is 1. For the automata ``idx`` only. Packed per
+    automaton in ``st`` (one cache line for the row pass's reads of a neighbour): ξ̄, 2C,
+    Σ m β n (3), the far sum Σ_j m β_ij |n_ij|₁ √(1/m_j) (Workspace)."""
     for q in prange(idx.shape[0]):
         i = idx[q]
         ki = kind[i]
@@ -136,13 +138,13 @@ def _star_pass(idx, pos, nbr, nbr_pair, n_nbr, kind, ktab, shift, periodic, ifac
         N = ktab[ki, KC.NDIR]
         b = -ktab[ki, KC.B] / ktab[ki, KC.TWO_G]
         n_prime = N + (N - linked) * b
-        xi_bar[i] = s / n_prime
+        st[i, 0] = s / n_prime
         g = ktab[ki, KC.OMEGA0] * ktab[ki, KC.DIM] * ktab[ki, KC.G] / N
-        coef_c[i] = 2.0 * g * b / n_prime
-        far_sum[i] = fs
-        w_sum[i, 0] = wx
-        w_sum[i, 1] = wy
-        w_sum[i, 2] = wz
+        st[i, 1] = 2.0 * g * b / n_prime
+        st[i, 5] = fs
+        st[i, 2] = wx
+        st[i, 3] = wy
+        st[i, 4] = wz
         if averaged:
             gxx = r2 - txx + 1e-9 * r2 + 1e-300
             gyy = r2 - tyy + 1e-9 * r2 + 1e-300
@@ -657,15 +659,25 @@ def _max_rows(rows, w):
 
 
 @numba.njit(**JIT_FLAGS)
-def _pool(rows, pooled):
-    """Per automaton the elementwise max of its three translational lines (a, b) and three
-    rotational ones (e, f): max(a + w b, e/w + f) over its rows ≤ that of the pooled line
-    pair, at every w."""
-    for i in range(rows.shape[0]):
-        pooled[i, 0] = max(rows[i, 0], rows[i, 2], rows[i, 4])
-        pooled[i, 1] = max(rows[i, 1], rows[i, 3], rows[i, 5])
-        pooled[i, 2] = max(rows[i, 6], rows[i, 8], rows[i, 10])
-        pooled[i, 3] = max(rows[i, 7], rows[i, 9], rows[i, 11])
+def _pool(rows, group, pooled):
+    """Per group of ``group`` consecutive automata the elementwise max of their translational
+    lines (a, b) and rotational ones (e, f): max(a + w b, e/w + f) over the group's rows is
+    ≤ that of the pooled line pair, at every w."""
+    n = rows.shape[0]
+    for g in range(pooled.shape[0]):
+        pa = 0.0
+        pb = 0.0
+        pe = 0.0
+        pf = 0.0
+        for i in range(g * group, min(n, (g + 1) * group)):
+            pa = max(pa, rows[i, 0], rows[i, 2], rows[i, 4])
+            pb = max(pb, rows[i, 1], rows[i, 3], rows[i, 5])
+            pe = max(pe, rows[i, 6], rows[i, 8], rows[i, 10])
+            pf = max(pf, rows[i, 7], rows[i, 9], rows[i, 11])
+        pooled[g, 0] = pa
+        pooled[g, 1] = pb
+        pooled[g, 2] = pe
+        pooled[g, 3] = pf
 
 
 @numba.njit(**JIT_FLAGS)
@@ -679,20 +691,30 @@ def _max_pooled(pooled, w):
     return best
 
 
+#: automata per pooled line pair of the weight search: 1 below POOL_FROM automata, else POOL
+#: (the search then reads a cache-sized array; measured bound change at 10⁵–10⁶ FCC ≤ 1e-4)
+POOL, POOL_FROM = 32, 20000
+
+
 def best_weight(rows: np.ndarray, rotation: bool, pooled: np.ndarray | None = None,
                 tol: float = 1e-4) -> tuple:
     """(λ bound, w): the rotational weight w minimising F(w) = max over scalar rows of the
     weighted Gershgorin row sum, and F there. Translational rows give lines a + w b,
     increasing in w, rotational ones e/w + f, decreasing: F is convex in log w. The search
-    (golden section on log w over [1e-3, 1e3] to ``tol``) runs on each automaton's pooled
-    lines (_pool: 4 numbers instead of 12, an upper envelope of its rows); the bound
-    returned is the exact F at the weight found, one pass over the full rows — rigorous
-    whatever w, deterministic for a given state, within the pooled optimum's tightness."""
+    (golden section on log w over [1e-3, 1e3] to ``tol``) runs on pooled lines (_pool: each
+    automaton's, or each group of POOL consecutive automata's, 4 numbers, an upper envelope
+    of their rows); the bound returned is the exact F at the weight found, one pass over the
+    full rows — rigorous whatever w, deterministic for a given state, within the pooled
+    optimum's tightness."""
     if not rotation:
         return float(_max_rows(rows, 1.0)), 1.0
-    if pooled is None or pooled.shape[0] != rows.shape[0]:
-        pooled = np.empty((rows.shape[0], 4))
-    _pool(rows, pooled)
+    n = rows.shape[0]
+    group = 1 if n < POOL_FROM else POOL
+    m = -(-n // group)
+    if pooled is None or pooled.shape[0] < m:
+        pooled = np.empty((m, 4))
+    pooled = pooled[:m]
+    _pool(rows, group, pooled)
     lo, hi = np.log(1e-3), np.log(1e3)
     phi = 0.5 * (np.sqrt(5.0) - 1.0)
     a, b = hi - phi * (hi - lo), lo + phi * (hi - lo)
@@ -730,11 +752,12 @@ class Workspace:
     def __init__(self, n: int, width: int, n_contact_max: int = 0):
         self.threads = numba.get_num_threads()
         t = self.threads
-        self.xi_bar = np.zeros(n)
-        self.coef_c = np.zeros(n)
-        self.w_sum = np.zeros((n, 3))
+        self.st = np.zeros((n, 8))       # packed star values (_star_pass), views below
+        self.xi_bar = self.st[:, 0]
+        self.coef_c = self.st[:, 1]
+        self.w_sum = self.st[:, 2:5]
+        self.far_sum = self.st[:, 5]
         self.ginv = np.zeros((n, 6))
-        self.far_sum = np.zeros(n)
         self.kappa = np.zeros(n)
         self.rows = np.zeros((n, 12))
         self.marker = np.full((t, n), -1, np.int64)
@@ -862,8 +885,7 @@ def stiffness_bound(system, ws: Workspace | None = None, eps: float = 1.0,
         row_idx, star_idx = sub
     ws.members = members_now
     _star_pass(star_idx, pos, system.nbr, system.nbr_pair, system.n_nbr, system.kind, system.ktab,
-               system.shift, periodic, iface, averaged, ws.xi_bar, ws.coef_c, ws.w_sum, ws.ginv,
-               ws.far_sum)
+               system.shift, periodic, iface, averaged, ws.st, ws.ginv)
     if averaged:      # without shear the linked pairs have no slip spring (only contacts)
         none = np.zeros(0, np.int32)
         _kappa(n, system.pair_i if shear else none, system.pair_j if shear else none, pos,
@@ -881,8 +903,7 @@ def stiffness_bound(system, ws: Workspace | None = None, eps: float = 1.0,
         rows_direct = _direct_kernel(shear, explicit, bending, cl is not None)
         lo = np.linspace(0, row_idx.shape[0], 8 * ws.threads + 1).astype(np.int64)
         rows_direct(row_idx, pos, system.nbr, system.nbr_pair, system.n_nbr, system.kind, system.ktab,
-                    system.shift, periodic, iface, hist, ws.xi_bar, ws.coef_c, ws.w_sum,
-                    ws.far_sum, c_ptr, c_idx, c_pair, c_hist, system.mu_table,
+                    system.shift, periodic, iface, hist, ws.st, c_ptr, c_idx, c_pair, c_hist, system.mu_table,
                     _kind_columns(system.ktab), lo, ws.rows)
         lam, w = best_weight(ws.rows, explicit, ws.pooled)
         return StableBound(lam=lam, weight=w, seconds=time.perf_counter() - t0, rows=ws.rows,

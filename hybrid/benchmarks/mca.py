@@ -76,6 +76,7 @@ def run(args) -> int:
         s.advance(args.steps)
         times.append(time.perf_counter() - t)
     wall = float(np.median(times))
+    stable_figures = _stable_costs(s, wall / args.steps, args.repeat)
     split, split_ns, sweep = _split(s, max(10, args.steps // 4))
     out = {"packing": args.packing, "rotation": s.physics().kernel.rotation,
            "central_only": args.central_only, "automata": s.n, "pairs": s.n_pairs,
@@ -84,6 +85,7 @@ def run(args) -> int:
            "ns_per_automaton_step": wall / (s.n * args.steps) * 1e9,
            "split_fraction": split, "split_ns_per_automaton": split_ns, "sweep": sweep,
            "build_s": build, "stable_dt_s": stable_s, "compile_or_load_s": warm,
+           "stable_first_over_step": stable_s / (wall / args.steps), **stable_figures,
            "memory_estimate": memory,
            "effects": {k: v["on"] for k, v in s.physics().as_dict()["effects"].items()}}
     if args.json:
@@ -93,7 +95,38 @@ def run(args) -> int:
         print(f"{out['automata']} automata ({args.packing}), {threads} thread(s): "
               f"{out['automaton_steps_per_s'] / 1e6:.2f} M automaton-steps/s "
               f"({out['ns_per_automaton_step']:.1f} ns per automaton-step); split {split}")
+        print(f"stable step: first call {stable_s:.3f} s ({out['stable_first_over_step']:.2f} "
+              f"step-times), re-derivation {out['stable_over_step']:.2f} step-times, "
+              f"incremental {out['stable_incremental_over_step']:.2f}")
     return 0
+
+
+def _stable_costs(s, step_s: float, repeat: int) -> dict:
+    """The stable bound's cost against the step (mca/stable.py): a full re-derivation and an
+    incremental one (one bond's ends changed, as after a break), each timed alternately with
+    a few steps, medians of max(repeat, 5) rounds; ``stable_dt_s`` (the first call, kernels
+    loaded from the cache or compiled) is timed apart. The bound's tightness needs a dense
+    eigenvalue: tests/mca/test_stable_step.py."""
+    from mca import stable
+    ws = s._stable_ws
+    full, inc, steps = [], [], []
+    ends = np.array([s.pair_i[0], s.pair_j[0]], np.int64)
+    for _ in range(max(repeat, 5)):
+        t = time.perf_counter()
+        s.advance(3)
+        steps.append((time.perf_counter() - t) / 3)
+        t = time.perf_counter()
+        _, ws = stable.stiffness_bound(s, ws)
+        full.append(time.perf_counter() - t)
+        t = time.perf_counter()
+        b, ws = stable.stiffness_bound(s, ws, changed=ends)
+        inc.append(time.perf_counter() - t)
+    step = float(np.median(steps))
+    return {"stable_rederive_s": float(np.median(full)),
+            "stable_over_step": float(np.median(full)) / step,
+            "stable_incremental_s": float(np.median(inc)),
+            "stable_incremental_over_step": float(np.median(inc)) / step,
+            "stable_incremental_rows": b.rows_recomputed}
 
 
 def _split(s, steps: int) -> tuple:

@@ -68,13 +68,14 @@ def _neighbour_rows(nx, ny, nz, kd, kt, vx, vy, vz, ux, uy, uz, q_i, q_j, kr, sm
 
 def build_direct_rows(SHEAR, EXPLICIT, BENDING, CONTACT):
     """The closed-form row pass for one set of active laws (closure constants); arguments
-    and output as mca/stable.py's slot-based pass (without averaged rotation), for the rows
+    and output as mca/stable.py's slot-based pass (without averaged rotation; the star values
+    packed in ``st``: ξ̄, 2C, Σ m β n, far sum, Workspace), for the rows
     of the automata ``idx`` only (``lo``: chunk bounds into idx, a few per thread)."""
     ROT = EXPLICIT
 
     @numba.njit(**_PAR)
     def rows_direct(idx, pos, nbr, nbr_pair, n_nbr, kind, ktab, shift, periodic, iface, hist,
-                    xi_bar, coef_c, w_sum, far_sum, c_ptr, c_idx, c_pair, c_hist, mu, sq, lo, out):
+                    st, c_ptr, c_idx, c_pair, c_hist, mu, sq, lo, out):
         for t in prange(lo.shape[0] - 1):
             acc = np.zeros(12)
             for q in range(lo[t], lo[t + 1]):
@@ -124,11 +125,11 @@ def build_direct_rows(SHEAR, EXPLICIT, BENDING, CONTACT):
                         m_ij = shift[p, 5] if i < j else shift[p, 6]
                         m_ji = shift[p, 6] if i < j else shift[p, 5]
                     kp = 2.0 * (m_ij * sq[ki, 2] * b_ij * b_ij + m_ji * sq[kj, 2] * b_ji * b_ji)
-                    ci_ = coef_c[i] * m_ij * b_ij
-                    cc = coef_c[j] * m_ji * b_ji
+                    ci_ = st[i, 1] * m_ij * b_ij
+                    cc = st[j, 1] * m_ji * b_ji
                     # many-body piece of U_j on u_i itself, exactly; on j's other neighbours by
                     # the triangle inequality from j's Σ_l β_jl |n_jl|₁ /√m_l
-                    f = abs(cc) * sq_mi * (far_sum[j] - m_ji * b_ji * (abs(nx) + abs(ny) + abs(nz))
+                    f = abs(cc) * sq_mi * (st[j, 5] - m_ji * b_ji * (abs(nx) + abs(ny) + abs(nz))
                                            * sq_mi)
                     far0 += f * abs(nx)
                     far1 += f * abs(ny)
@@ -140,8 +141,8 @@ def build_direct_rows(SHEAR, EXPLICIT, BENDING, CONTACT):
                     pc = KC.PAIR_BASE + kb * KC.NP
                     S = ktab[ka, pc + KC.P_AREA]
                     ca = ktab[ka, KC.C]
-                    xa = xi_bar[a_lo]
-                    xb = xi_bar[j if a_lo == i else i]
+                    xa = st[a_lo, 0]
+                    xb = st[j if a_lo == i else i, 0]
                     q_a = (ktab[ka, pc + KC.P_Q_ALPHA] + ktab[ka, pc + KC.P_Q_BETA] * r
                            + (ktab[ka, KC.B] * xa - ktab[kb, KC.B] * xb) * ktab[ka, pc + KC.P_INV_CSUM])
                     if iface:
@@ -174,9 +175,9 @@ def build_direct_rows(SHEAR, EXPLICIT, BENDING, CONTACT):
                     sq_mk = sq[kj, 0]
                     sq_jk = sq[kj, 1]
                     _neighbour_rows(nx, ny, nz, kg + kt, kt,
-                                    cc * w_sum[j, 0] - kp * nx, cc * w_sum[j, 1] - kp * ny,
-                                    cc * w_sum[j, 2] - kp * nz,
-                                    -ci_ * w_sum[i, 0], -ci_ * w_sum[i, 1], -ci_ * w_sum[i, 2],
+                                    cc * st[j, 2] - kp * nx, cc * st[j, 3] - kp * ny,
+                                    cc * st[j, 4] - kp * nz,
+                                    -ci_ * st[i, 2], -ci_ * st[i, 3], -ci_ * st[i, 4],
                                     q_i, q_j, kr, sq_mi * sq_mk, sq_mi * sq_jk, sq_ji * sq_mk,
                                     sq_ji * sq_jk, ROT, acc)
                     # i's own block
@@ -219,8 +220,8 @@ def build_direct_rows(SHEAR, EXPLICIT, BENDING, CONTACT):
                         S = min(ktab[ki, KC.AREA], ktab[kj, KC.AREA])
                         kn = c_i * c_j / (c_i + c_j) * S
                         tau = sqrt(c_hist[p, 0] ** 2 + c_hist[p, 1] ** 2 + c_hist[p, 2] ** 2)
-                        q_i = ktab[ki, KC.A] * (1.0 + xi_bar[i] * ktab[ki, KC.B] / ktab[ki, KC.TWO_G])
-                        q_j = ktab[kj, KC.A] * (1.0 + xi_bar[j] * ktab[kj, KC.B] / ktab[kj, KC.TWO_G])
+                        q_i = ktab[ki, KC.A] * (1.0 + st[i, 0] * ktab[ki, KC.B] / ktab[ki, KC.TWO_G])
+                        q_j = ktab[kj, KC.A] * (1.0 + st[j, 0] * ktab[kj, KC.B] / ktab[kj, KC.TWO_G])
                         sig = max(0.0, (q_i + q_j - r) * c_i * c_j / (c_i + c_j))
                         kg = (sig + tau) * S * inv_r
                         # the contact law always has its tangential spring
@@ -254,10 +255,10 @@ def build_direct_rows(SHEAR, EXPLICIT, BENDING, CONTACT):
                             eyz -= c2 * ny * nz
                             e_i += c2
                 # many-body piece of U_i on u_i itself: 2C_i w_i w_iᵀ
-                wx = w_sum[i, 0]
-                wy = w_sum[i, 1]
-                wz = w_sum[i, 2]
-                c_ii = coef_c[i]
+                wx = st[i, 2]
+                wy = st[i, 3]
+                wz = st[i, 4]
+                c_ii = st[i, 1]
                 dxx += c_ii * wx * wx
                 dyy += c_ii * wy * wy
                 dzz += c_ii * wz * wz
