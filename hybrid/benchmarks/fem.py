@@ -10,7 +10,9 @@ arithmetic), the unfused scalar kernels for comparison, and the vector updates; 
 linear path the K u matvec (+ ghost scatter) and the same vector updates. ``step`` is the
 solver's complete ``advance`` (all of it, BCs included). Each figure is the median of
 ``--repeat`` rounds of ``--steps`` calls (on a shared machine, compare variants
-interleaved and say so).
+interleaved and say so). ``stable_dt (once)`` is the solver's first ``stable_dt`` (the
+stiffness assembled if that path has none yet, then SLEPc's λ_max of M⁻¹K; computed once
+per solver, not per step), timed once.
 """
 from __future__ import annotations
 
@@ -76,9 +78,13 @@ def _measure(msh, kinematics: str, steps: int, rounds: int) -> dict:
     rng = np.random.default_rng(comm.rank)
     s.v.x.array[:] = 1e-3 * rng.standard_normal(s.v.x.array.shape)
     s.v.x.scatter_forward()
-    dt = 0.9 * s.stable_dt()
+    comm.Barrier()
+    t0 = time.perf_counter()
+    dt = 0.9 * s.stable_dt()       # once per solver: K assembled if needed, SLEPc λ_max
+    stable_s = comm.allreduce(time.perf_counter() - t0, op=MPI.MAX)
     # the solver's own loop (health checks included), per step
     out = {"step": _timed(comm, lambda: s.advance(dt, steps), 1, rounds) / steps}
+    out["stable_dt (once)"] = stable_s
     v2, f = s.v.x.array.reshape(-1, 3), s._f_int
     u2 = s.u.x.array.reshape(-1, 3)
     if kinematics == "hypoelastic":
@@ -140,6 +146,9 @@ def run(args) -> int:
     lin = result["paths"]["linear"]["step"]["ns_per_cell"]
     hyp = result["paths"]["hypoelastic"]["step"]["ns_per_cell"]
     result["hypoelastic_over_linear"] = hyp / lin
+    for path, parts in result["paths"].items():      # the stable step in steps of that path
+        result[f"stable_dt_over_step_{path}"] = (parts["stable_dt (once)"]["us_per_step"]
+                                                 / parts["step"]["us_per_step"])
     if comm.rank == 0:
         if args.json:
             print(json.dumps(result))
@@ -151,4 +160,7 @@ def run(args) -> int:
                 for part, t in parts.items():
                     print(f"{path:12s} {part:18s} {t['us_per_step']:10.1f} {t['ns_per_cell']:9.1f}")
             print(f"hypoelastic / linear step cost: {hyp / lin:.2f}")
+            print("stable_dt (computed once per solver, SLEPc): "
+                  + ", ".join(f"{p} {result[f'stable_dt_over_step_{p}']:.0f} steps"
+                              for p in result["paths"]))
     return 0
