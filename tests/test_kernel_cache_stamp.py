@@ -1,0 +1,56 @@
+"""numba's disk cache must not serve a kernel compiled against another version of the
+package (kernelcache): a cached kernel reading a constant of a sibling module, after only
+that sibling changed, is re-compiled, not loaded stale. Reproduces the defect numba has
+without it (numba stamps a function with its own file only): the second process below
+printed 1 (stale) with plain numba caching, 2 with the package stamp."""
+import os
+import subprocess
+import sys
+import textwrap
+
+import pytest
+
+
+def _package(tmp_path, value):
+    pkg = tmp_path / "stamped"
+    pkg.mkdir(exist_ok=True)
+    (pkg / "__init__.py").write_text(textwrap.dedent("""
+        import os, kernelcache
+        if os.environ.get("STAMP", "1") == "1":
+            kernelcache.install(os.path.dirname(os.path.abspath(__file__)))
+    """))
+    (pkg / "consts.py").write_text(f"VALUE = {value}\n")
+    (pkg / "kern.py").write_text(textwrap.dedent("""
+        import numba
+        from stamped import consts
+
+        @numba.njit(cache=True)
+        def value():
+            return consts.VALUE
+    """))
+
+
+def _run(tmp_path, stamp):
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(tmp_path), os.getcwd()]),
+               NUMBA_CACHE_DIR=str(tmp_path / "cache"), STAMP=stamp)
+    out = subprocess.run([sys.executable, "-c", "from stamped import kern; print(kern.value())"],
+                         env=env, capture_output=True, text=True, check=True)
+    return int(out.stdout.strip())
+
+
+@pytest.mark.parametrize("stamp, second", [("1", 2), ("0", 1)])
+def test_a_changed_sibling_module_recompiles_the_cached_kernel(tmp_path, stamp, second):
+    _package(tmp_path, 1)
+    assert _run(tmp_path, stamp) == 1
+    (tmp_path / "stamped" / "consts.py").write_text("VALUE = 2\n")   # only this file changed
+    assert _run(tmp_path, stamp) == second    # "0": numba alone serves the stale kernel
+
+
+def test_the_packages_kernels_carry_the_package_stamp():
+    import kernelcache
+    import mca
+    from mca.kernels import sweep
+    fn = sweep.bond_vector
+    loc = fn._cache._impl._locator
+    assert getattr(type(loc), "project_package_stamp", False)
+    assert loc.get_source_stamp() == ("package", kernelcache.fingerprint(os.path.dirname(mca.__file__)))
