@@ -254,16 +254,20 @@ def stress(system, snap: Snapshot) -> np.ndarray:
     return s / system.volume[:, None, None]
 
 
-def largest_eigenvalue(system, iterations: int = 60, seed: int = 0) -> float:
-    """λ_max of M^{-1/2} K M^{-1/2} (1/s²) by power iteration on Hessian-vector products.
+def largest_eigenvalue(system, tol: float = 1e-8, seed: int = 0) -> float:
+    """λ_max of M^{-1/2} K M^{-1/2} (1/s²), converged by Lanczos (scipy's ARPACK eigsh,
+    relative tolerance ``tol``) on Hessian-vector products of the compiled step.
 
-    An estimate from below (not used for the time step; see mca/stable.py), contacts left
-    out.
+    The converged largest eigenvalue, the reference the stable bound (mca/stable.py) is
+    measured against at sizes a dense eigensolve cannot take; not used for the time step.
+    Contacts left out.
 
     K·v is exact to first order: positions x + h v_t, the rates of the incremental laws
     from velocities h v_t and spins h v_r over a unit step starting from zero history,
     with viscosity, damping and applied loads compiled out. Constrained DOFs are excluded.
     """
+    from scipy.sparse.linalg import LinearOperator, eigsh
+
     cfg = replace(system.physics().kernel, viscous_normal=False, viscous_tangential=False,
                   damping=False, constraints=False, external_force=False, contact=False)
     k = make_kernels(cfg)
@@ -277,38 +281,44 @@ def largest_eigenvalue(system, iterations: int = 60, seed: int = 0) -> float:
         free = 1.0 - system.bc_mask[:, :3]
         free_rot = 1.0 - system.bc_mask[:, 3:]
     rot = k.explicit
+    nd = 6 if rot else 3
     scale_len = float(system.ktab[:, KC.A].min())
     zero_hist = np.zeros((system.n_pairs, 6))
     dummy3 = np.zeros((1, 3))
     dummy6 = np.zeros((1, 6))
+    xi = np.zeros(n)
+    pos, vel, omg = np.empty((n, 3)), np.empty((n, 3)), np.zeros((n, 3))
+    args = _eval_args(system, x0, x0, omg, zero_hist, k.pair_width)
+    f, t, ho, buf, sd = args
+    out_t, out_r = np.empty((2, n, 3)), np.empty((2, n, 3))
 
-    def apply(yt, yr):
+    def matvec(y):
+        y = np.asarray(y).reshape(-1)
+        yt = y[:3 * n].reshape(n, 3) * free
+        yr = y[3 * n:].reshape(n, 3) * free_rot if rot else None
         vt = yt / sqm
-        vr = yr / sqj if rot else np.zeros((n, 3))
-        h = 1e-7 * scale_len / max(np.abs(vt).max(), np.abs(vr).max() * scale_len, 1e-300)
-        out = []
-        for hh in (h, -h):
-            pos = x0 + hh * vt
-            vel = hh * vt
-            omg = hh * vr
-            f, t, ho, buf, sd = _eval_args(system, pos, vel, omg, zero_hist, k.pair_width)
-            xi = np.zeros(n)
+        vr = yr / sqj if rot else None
+        big = max(np.abs(vt).max(), np.abs(vr).max() * scale_len if rot else 0.0, 1e-300)
+        h = 1e-7 * scale_len / big
+        for m, hh in enumerate((h, -h)):
+            np.multiply(vt, hh, out=vel)
+            np.add(x0, vel, out=pos)
+            if rot:
+                np.multiply(vr, hh, out=omg)
+            f[:] = 0.0
+            t[:] = 0.0
+            xi[:] = 0.0
             _force_at(k, system, pos, vel, omg, xi, f, t, zero_hist, ho, dummy6, dummy6, dummy3,
                       0.0, sd, 1.0, buf)
-            out.append((f, t))
+            out_t[m] = f
+            out_r[m] = t
         # central difference in h cancels the prestress force F(x0)
-        At = -(out[0][0] - out[1][0]) / (2 * h) / sqm * free
-        Ar = -(out[0][1] - out[1][1]) / (2 * h) / sqj * free_rot if rot else np.zeros((n, 3))
-        return At, Ar
+        At = -(out_t[0] - out_t[1]) / (2 * h) / sqm * free
+        if not rot:
+            return At.ravel()
+        Ar = -(out_r[0] - out_r[1]) / (2 * h) / sqj * free_rot
+        return np.concatenate([At.ravel(), Ar.ravel()])
 
-    rng = np.random.default_rng(seed)
-    yt = rng.standard_normal((n, 3)) * free
-    yr = rng.standard_normal((n, 3)) * free_rot if rot else np.zeros((n, 3))
-    lam = 0.0
-    for _ in range(iterations):
-        norm = np.sqrt((yt**2).sum() + (yr**2).sum())
-        yt, yr = yt / norm, yr / norm
-        At, Ar = apply(yt, yr)
-        lam = float((yt * At).sum() + (yr * Ar).sum())
-        yt, yr = At, Ar
-    return lam
+    op = LinearOperator((nd * n, nd * n), matvec=matvec, dtype=float)
+    v0 = np.random.default_rng(seed).standard_normal(nd * n)
+    return float(eigsh(op, k=1, which="LA", tol=tol, v0=v0, return_eigenvectors=False)[0])

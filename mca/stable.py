@@ -39,10 +39,19 @@ Constrained (prescribed) DOFs are kept: removing rows and columns only lowers λ
 its automata's mean strains (one step per contact episode) and the second-order terms of
 the stored tangential stress in the torques (both O(|τ|/G) or O(σ/G)).
 
-How loose it is (measured against the dense eigenvalue of the finite-difference operator,
-tests/mca/test_stable_step.py): bound/λ_max 1.28–1.54 for SC (dt 0.81–0.88 of the
-limit, contacts and two materials included), 1.84–2.17 for FCC/HCP (dt 0.68–0.74), 2.9–3.8
-with averaged rotation (dt 0.51–0.59). Cost: one pass, ~3 step-times at 10⁵ automata.
+How loose it is (bound/λ_max against the dense eigenvalue of the finite-difference operator
+on blocks of 56–128 automata, and against the converged Lanczos eigenvalue
+(diagnostics.largest_eigenvalue) on 800–2200, tests/mca/test_stable_step.py; dt/dt_exact =
+(bound/λ_max)^-1/2): SC 1.20–1.54 (dt 0.81–0.91, contacts and two materials included),
+FCC/HCP explicit 1.67–1.85 (dt 0.74–0.78), none 2.04–2.17 (dt 0.68–0.70), averaged
+rotation 2.6–3.8 (dt 0.51–0.62). Most of the FCC/HCP looseness is Gershgorin's own (the
+exact row sums of the dense operator with the best diagonal scaling are 1.44–1.55 there).
+
+Cost (hybrid bench mca, FCC explicit, 2 threads): a full pass 1.2 step-times at 10⁵
+automata and 1.4 at 10⁶; an incremental re-derivation (bonds broken, contact list rebuilt:
+only the rows that can differ, _incremental_rows) 0.2–0.5. The row pass without averaged
+rotation is closed-form (kernels/stable_rows.py); averaged rotation keeps the slot-based
+pass below (two-hop blocks, ~14 step-times at 10⁵).
 """
 from __future__ import annotations
 

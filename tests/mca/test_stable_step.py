@@ -11,7 +11,7 @@ largest eigenvalue by a dense symmetric eigensolve (numpy.linalg.eigvalsh).
 Measured bound / λ_max (dt / exact limit = ratio^-1/2), d = 1 mm steel unless said:
   sc 5³ explicit 1.37 (0.855)      sc 5³ none 1.28 (0.883)     sc 5³ averaged 2.88 (0.589)
   fcc explicit 1.84 (0.737)        fcc none 2.17 (0.679)       fcc averaged 3.81 (0.512)
-  hcp explicit 1.85 (0.736)        (small blocks: fcc 63, hcp 56 automata)
+  hcp explicit 1.85 (0.735)        (small blocks: fcc 63, hcp 56 automata)
   pressed contact steel/steel 1.40 (0.845), steel/aluminium 1.54 (0.806), two-material
   group 1.47 (0.826), fractured body with pressed crack faces 1.42 (0.839) (all SC explicit)
 The FCC/HCP looseness is mostly Gershgorin's: the exact Gershgorin row sums of the dense
@@ -106,7 +106,7 @@ def _check(system, label, ratio_max):
     ("fcc", 3, "explicit", 1.90),    # measured 1.840
     ("fcc", 3, "none", 2.24),        # measured 2.168
     ("fcc", 3, "averaged", 3.92),    # measured 3.809
-    ("hcp", 3, "explicit", 1.91),    # measured 1.847
+    ("hcp", 3, "explicit", 1.91),    # measured 1.852
 ])
 def test_bound_is_above_the_eigenvalue_of_every_packing_and_rotation(packing, n, rotation,
                                                                      ratio_max):
@@ -446,3 +446,27 @@ def test_too_many_changed_rows_fall_back_to_a_full_pass():
     _break_region(s, (3.5 * D,) * 3, 3.0 * D)          # most of the block
     s.stable_dt()
     assert s.stable_bound.rows_recomputed == s.n
+
+
+@pytest.mark.parametrize("packing, n, rotation, ratio_max", [
+    ("sc", 12, "explicit", 1.34),     # measured 1.3150 (2197 automata)
+    ("sc", 12, "none", 1.22),         # measured 1.1970
+    ("fcc", 8, "explicit", 1.70),     # measured 1.6650 (864 automata)
+    ("fcc", 8, "none", 2.09),         # measured 2.0449
+    ("hcp", 8, "explicit", 1.71),     # measured 1.6709 (805 automata)
+    ("hcp", 8, "averaged", 3.76),     # measured 3.6795
+])
+def test_bound_against_the_converged_lanczos_eigenvalue_of_larger_blocks(packing, n, rotation,
+                                                                         ratio_max):
+    """At sizes a dense eigensolve cannot take the reference is the converged largest
+    eigenvalue by Lanczos on the compiled step's Hessian-vector products
+    (diagnostics.largest_eigenvalue; it equals the dense one to 1e-10 on the small blocks).
+    Bulk automata dominate more than in the small blocks above, so the bound is tighter:
+    dt/dt_exact 0.87 (SC explicit), 0.91 (SC none), 0.77 (FCC/HCP explicit), 0.70 (FCC
+    none), 0.52 (HCP averaged)."""
+    s = block(packing, n, rotation=rotation, parallel=False)
+    s.stable_dt()
+    lam = dg.largest_eigenvalue(s, tol=1e-8)
+    ratio = s.stable_bound.lam / lam
+    print(f"{packing} {rotation} n={s.n}: bound/lambda_max={ratio:.4f} dt/dt_exact={ratio ** -0.5:.4f}")
+    assert 1.0 - 1e-6 <= ratio <= ratio_max
