@@ -172,6 +172,7 @@ class System:
         self._history_current = True  # the pair history is at t_n, not t_{n-1}
         self._dt = None
         self._dt_limit = None            # cached stable limit (s) and what it was derived for
+        self._compiled_once = False      # the first advance announces a cold compile
         self._stable_changed = None      # ends of bonds broken since (None: derive in full)
         self._stable_at = None
         self._dt_requested = None        # set_dt's step; advance may run below it (kinematic)
@@ -620,8 +621,16 @@ class System:
             changed = (np.concatenate(changed) if changed else np.zeros(0, np.int64))
         if self._dt_limit is None:
             changed = None
-        bound, self._stable_ws = stable.stiffness_bound(self, getattr(self, "_stable_ws", None),
-                                                        changed=changed)
+        ws = getattr(self, "_stable_ws", None)
+        if ws is None:                    # the first bound of this system: cold start notice
+            from .kernels.warm import ColdStart
+            cfg = self.physics().kernel
+            with ColdStart("stable-step bound", (cfg.rotation, cfg.shear, cfg.bending,
+                                                 cfg.contact, self.periodic is not None),
+                           f"rotation {cfg.rotation}"):
+                bound, self._stable_ws = stable.stiffness_bound(self, ws, changed=changed)
+        else:
+            bound, self._stable_ws = stable.stiffness_bound(self, ws, changed=changed)
         self._stable_changed = []
         self.stable_bound = bound
         omega_max = np.sqrt(bound.lam * self._weight_stiffness_ratio())
@@ -906,6 +915,17 @@ class System:
         if n_steps <= 0:
             return
         self.dt                               # refuses a run without a time step
+        if not self._compiled_once:           # the cold start says what it compiles
+            self._compiled_once = True
+            from .kernels.warm import ColdStart
+            phys = self.physics()
+            on = [name for name, e in phys.as_dict()["effects"].items() if e["on"]]
+            with ColdStart("MCA step", phys.kernel, "effects: " + ", ".join(on)):
+                self._advance(n_steps, check)
+            return
+        self._advance(n_steps, check)
+
+    def _advance(self, n_steps: int, check: bool) -> None:
         k, args = self._args()
         self._loads_frozen = True
         weights = self.weight_arrays()

@@ -54,3 +54,32 @@ def test_the_packages_kernels_carry_the_package_stamp():
     loc = fn._cache._impl._locator
     assert getattr(type(loc), "project_package_stamp", False)
     assert loc.get_source_stamp() == ("package", kernelcache.fingerprint(os.path.dirname(mca.__file__)))
+
+
+COLD = """
+import time
+t = time.perf_counter()
+from mca.materials import STEEL
+from mca.system import Body, System
+s = System([Body("b", ((0, 0, 0), (2e-3, 2e-3, 2e-3)), STEEL, "sc", 1e-3)], parallel=False)
+s.set_dt(0.5 * s.stable_dt())
+s.advance(2)
+print(time.perf_counter() - t)
+"""
+
+
+def test_a_second_process_starts_without_compiling_and_the_first_says_it_compiles(tmp_path):
+    """The cold start (mca/kernels/warm.py): the first process of a configuration says what
+    it compiles and how long it took (stderr); a second process loads the disk cache, says
+    nothing and reaches its first steps much sooner. Measured (2 cores, loaded): first 54 s
+    (bound 26 s, step 13 s of compile), second 1.8 s."""
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"))
+    runs = [subprocess.run([sys.executable, "-c", COLD], env=env, capture_output=True,
+                           text=True, check=True) for _ in range(2)]
+    first, second = runs
+    assert "compiling the MCA step" in first.stderr and "compiled the MCA step in" in first.stderr
+    assert "compiling the stable-step bound" in first.stderr
+    assert "compiling" not in second.stderr, second.stderr
+    t1, t2 = float(first.stdout), float(second.stdout)
+    print(f"time to the first steps: cold {t1:.1f} s, warm {t2:.1f} s")
+    assert t2 < 0.25 * t1
