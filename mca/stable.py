@@ -65,7 +65,7 @@ from numba import prange
 
 from .kernels import kinds as KC
 from .kernels.jit import JIT_FLAGS
-from .kernels.stable_rows import build_direct_rows, contact_terms, linked_pair_terms
+from .kernels.stable_rows import build_direct_rows, linked_pair_terms
 from .kernels.sweep import bond_vector
 
 _PAR = dict(JIT_FLAGS, parallel=True)
@@ -478,17 +478,35 @@ def _build_rows(SHEAR, EXPLICIT, AVERAGED, BENDING, CONTACT):
                         j = c_idx[k]
                         p = c_pair[k]
                         kj = kind[j]
-                        nx, ny, nz, r, kn, kg, kt, q_i, q_j = contact_terms(
-                            pos, i, j, p, kind, ktab, c_hist, st, mu)
+                        dx = pos[j, 0] - pos[i, 0]
+                        dy = pos[j, 1] - pos[i, 1]
+                        dz = pos[j, 2] - pos[i, 2]
+                        r = sqrt(dx * dx + dy * dy + dz * dz)
+                        nx = dx / r
+                        ny = dy / r
+                        nz = dz / r
+                        c_i = ktab[ki, KC.C]
+                        c_j = ktab[kj, KC.C]
+                        S = min(ktab[ki, KC.AREA], ktab[kj, KC.AREA])
+                        kn = c_i * c_j / (c_i + c_j) * S
                         sj = _slot(j, mk, idt, bl, cnt) if AVERAGED else 1
                         _add_outer(bl, si, 0, 0, kn, nx, ny, nz, nx, ny, nz)
                         _add_outer(bl, sj, 0, 0, -kn, nx, ny, nz, nx, ny, nz)
+                        tau = sqrt(c_hist[p, 0] ** 2 + c_hist[p, 1] ** 2 + c_hist[p, 2] ** 2)
+                        q_i = ktab[ki, KC.A] * (1.0 + xi_bar[i] * ktab[ki, KC.B] / ktab[ki, KC.TWO_G])
+                        q_j = ktab[kj, KC.A] * (1.0 + xi_bar[j] * ktab[kj, KC.B] / ktab[kj, KC.TWO_G])
+                        sig = max(0.0, (q_i + q_j - r) * c_i * c_j / (c_i + c_j))
+                        kg = (sig + tau) * S / r
                         for a in range(3):
                             bl[si, a, a] += kg
                             bl[sj, a, a] -= kg
-                        if AVERAGED:
-                            kt = (1.0 + eps) * kt
-                        _add_slip(bl, si, sj, kt, nx, ny, nz, q_i, q_j, ROT)
+                        if True:   # the contact law always has its tangential spring
+                            q_i = min(max(q_i - sig / c_i, 0.0), r)
+                            q_j = r - q_i
+                            kt = (ktab[ki, KC.G] + ktab[kj, KC.G]) * S / r + mu[ki, kj] * kn
+                            if AVERAGED:
+                                kt = (1.0 + eps) * kt
+                            _add_slip(bl, si, sj, kt, nx, ny, nz, q_i, q_j, ROT)
                         if not AVERAGED:
                             _abs_rows(bl, 1, sq_mi, sq_ji, sq[kj, 0], sq[kj, 1], ROT, acc)
                 # row sums of |A| (mass-scaled), then reset the markers

@@ -130,88 +130,6 @@ def linked_pair_terms(pos, i, j, p, kind, ktab, shift, periodic, iface, hist, st
     return nx, ny, nz, r, kp, ci_, cc, m_ji * b_ji, far, kg, kt, kr, q_i, r - q_i
 
 
-@numba.njit(**JIT_FLAGS)
-def contact_terms(pos, i, j, p, kind, ktab, c_hist, st, mu):
-    """The scalars of listed contact p between i and j (kernels/contact_pass.py): (n_x, n_y,
-    n_z, r, k_n — the normal spring c_i c_j/(c_i + c_j) S with S the smaller face, k_g —
-    prestress from the normal stress and the stored tangential stress, k_t — the tangential
-    spring (G_i + G_j) S/r plus μ k_n (the sliding branch), q_i, q_j — the levers at the
-    free lengths). Every listed pair counts, touching or not."""
-    ki = kind[i]
-    kj = kind[j]
-    dx = pos[j, 0] - pos[i, 0]
-    dy = pos[j, 1] - pos[i, 1]
-    dz = pos[j, 2] - pos[i, 2]
-    r = sqrt(dx * dx + dy * dy + dz * dz)
-    inv_r = 1.0 / r
-    c_i = ktab[ki, KC.C]
-    c_j = ktab[kj, KC.C]
-    S = min(ktab[ki, KC.AREA], ktab[kj, KC.AREA])
-    kn = c_i * c_j / (c_i + c_j) * S
-    tau = sqrt(c_hist[p, 0] ** 2 + c_hist[p, 1] ** 2 + c_hist[p, 2] ** 2)
-    q_i = ktab[ki, KC.A] * (1.0 + st[i, 0] * ktab[ki, KC.B] / ktab[ki, KC.TWO_G])
-    q_j = ktab[kj, KC.A] * (1.0 + st[j, 0] * ktab[kj, KC.B] / ktab[kj, KC.TWO_G])
-    sig = max(0.0, (q_i + q_j - r) * c_i * c_j / (c_i + c_j))
-    kg = (sig + tau) * S * inv_r
-    q_i = min(max(q_i - sig / c_i, 0.0), r)
-    kt = (ktab[ki, KC.G] + ktab[kj, KC.G]) * S * inv_r + mu[ki, kj] * kn
-    return dx * inv_r, dy * inv_r, dz * inv_r, r, kn, kg, kt, q_i, r - q_i
-
-
-@numba.njit(**JIT_FLAGS)
-def _own_add(own, nx, ny, nz, a_nn, d, rot, q_i, kt, kr):
-    """i's own block += a_nn n nᵀ + d I (translational); with rotation the translational–
-    rotational part X(−q_i k_t n) and the rotational q_i² k_t (I − n nᵀ) + k_r I. ``own``:
-    (d_xx d_yy d_zz d_xy d_xz d_yz d_I, t_x t_y t_z, e_xx … e_yz e_I)."""
-    own[0] += a_nn * nx * nx
-    own[1] += a_nn * ny * ny
-    own[2] += a_nn * nz * nz
-    own[3] += a_nn * nx * ny
-    own[4] += a_nn * nx * nz
-    own[5] += a_nn * ny * nz
-    own[6] += d
-    if rot:
-        g = -q_i * kt
-        own[7] += g * nx
-        own[8] += g * ny
-        own[9] += g * nz
-        c2 = q_i * q_i * kt
-        own[10] -= c2 * nx * nx
-        own[11] -= c2 * ny * ny
-        own[12] -= c2 * nz * nz
-        own[13] -= c2 * nx * ny
-        own[14] -= c2 * nx * nz
-        own[15] -= c2 * ny * nz
-        own[16] += c2 + kr
-
-
-@numba.njit(**JIT_FLAGS)
-def _own_rows(own, sq_mi, sq_ji, far0, far1, far2, rot, acc):
-    """acc += the absolute row sums of i's own block (``own``, _own_add), mass-scaled, and
-    the far parts of the translational rows."""
-    sm = sq_mi * sq_mi
-    d = own[6]
-    acc[0] += _abs3(own[0] + d, own[3], own[4]) * sm + far0
-    acc[2] += _abs3(own[3], own[1] + d, own[5]) * sm + far1
-    acc[4] += _abs3(own[4], own[5], own[2] + d) * sm + far2
-    if rot:
-        smj = sq_mi * sq_ji
-        sjj = sq_ji * sq_ji
-        tx = abs(own[7])
-        ty = abs(own[8])
-        tz = abs(own[9])
-        acc[1] += (ty + tz) * smj
-        acc[3] += (tx + tz) * smj
-        acc[5] += (tx + ty) * smj
-        acc[6] += (ty + tz) * smj
-        acc[8] += (tx + tz) * smj
-        acc[10] += (tx + ty) * smj
-        e = own[16]
-        acc[7] += _abs3(own[10] + e, own[13], own[14]) * sjj
-        acc[9] += _abs3(own[13], own[11] + e, own[15]) * sjj
-        acc[11] += _abs3(own[14], own[15], own[12] + e) * sjj
-
-
 def build_direct_rows(SHEAR, EXPLICIT, BENDING, CONTACT):
     """The closed-form row pass for one set of active laws (closure constants); arguments
     and output as mca/stable.py's slot-based pass (without averaged rotation; the star values
@@ -224,7 +142,6 @@ def build_direct_rows(SHEAR, EXPLICIT, BENDING, CONTACT):
                     st, c_ptr, c_idx, c_pair, c_hist, mu, sq, lo, out):
         for t in prange(lo.shape[0] - 1):
             acc = np.zeros(12)
-            own = np.zeros(17)
             for q in range(lo[t], lo[t + 1]):
                 i = idx[q]
                 for a in range(12):
@@ -232,10 +149,25 @@ def build_direct_rows(SHEAR, EXPLICIT, BENDING, CONTACT):
                 ki = kind[i]
                 sq_mi = sq[ki, 0]
                 sq_ji = sq[ki, 1]
-                # i's own block (_own_add): TT = d_nn + d_I I; TR = X(t), RT = −X(t);
-                # RR = e_nn + e_I I
-                for a in range(17):
-                    own[a] = 0.0
+                # i's own block: TT = d_nn (sym, packed xx yy zz xy xz yz) + d_i I; TR = X(t),
+                # RT = −X(t); RR = e_nn + e_i I
+                dxx = 0.0
+                dyy = 0.0
+                dzz = 0.0
+                dxy = 0.0
+                dxz = 0.0
+                dyz = 0.0
+                d_i = 0.0
+                tx = 0.0
+                ty = 0.0
+                tz = 0.0
+                exx = 0.0
+                eyy = 0.0
+                ezz = 0.0
+                exy = 0.0
+                exz = 0.0
+                eyz = 0.0
+                e_i = 0.0
                 far0 = 0.0
                 far1 = 0.0
                 far2 = 0.0
@@ -263,25 +195,106 @@ def build_direct_rows(SHEAR, EXPLICIT, BENDING, CONTACT):
                                     q_i, q_j, kr, sq_mi * sq_mk, sq_mi * sq_jk, sq_ji * sq_mk,
                                     sq_ji * sq_jk, ROT, acc)
                     # i's own block
-                    _own_add(own, nx, ny, nz, kp + cc * mb_ji - kt, kg + kt, ROT and SHEAR,
-                             q_i, kt, kr)
+                    a_nn = kp + cc * mb_ji - kt
+                    dxx += a_nn * nx * nx
+                    dyy += a_nn * ny * ny
+                    dzz += a_nn * nz * nz
+                    dxy += a_nn * nx * ny
+                    dxz += a_nn * nx * nz
+                    dyz += a_nn * ny * nz
+                    d_i += kg + kt
+                    if ROT and SHEAR:
+                        g = -q_i * kt
+                        tx += g * nx
+                        ty += g * ny
+                        tz += g * nz
+                        c2 = q_i * q_i * kt
+                        exx -= c2 * nx * nx
+                        eyy -= c2 * ny * ny
+                        ezz -= c2 * nz * nz
+                        exy -= c2 * nx * ny
+                        exz -= c2 * nx * nz
+                        eyz -= c2 * ny * nz
+                        e_i += c2 + kr
                 if CONTACT:
                     for k in range(c_ptr[i], c_ptr[i + 1]):
                         j = c_idx[k]
                         p = c_pair[k]
                         kj = kind[j]
-                        nx, ny, nz, r, kn, kg, kt, q_i, q_j = contact_terms(
-                            pos, i, j, p, kind, ktab, c_hist, st, mu)
+                        dx = pos[j, 0] - pos[i, 0]
+                        dy = pos[j, 1] - pos[i, 1]
+                        dz = pos[j, 2] - pos[i, 2]
+                        r = sqrt(dx * dx + dy * dy + dz * dz)
+                        inv_r = 1.0 / r
+                        nx = dx * inv_r
+                        ny = dy * inv_r
+                        nz = dz * inv_r
+                        c_i = ktab[ki, KC.C]
+                        c_j = ktab[kj, KC.C]
+                        S = min(ktab[ki, KC.AREA], ktab[kj, KC.AREA])
+                        kn = c_i * c_j / (c_i + c_j) * S
+                        tau = sqrt(c_hist[p, 0] ** 2 + c_hist[p, 1] ** 2 + c_hist[p, 2] ** 2)
+                        q_i = ktab[ki, KC.A] * (1.0 + st[i, 0] * ktab[ki, KC.B] / ktab[ki, KC.TWO_G])
+                        q_j = ktab[kj, KC.A] * (1.0 + st[j, 0] * ktab[kj, KC.B] / ktab[kj, KC.TWO_G])
+                        sig = max(0.0, (q_i + q_j - r) * c_i * c_j / (c_i + c_j))
+                        kg = (sig + tau) * S * inv_r
+                        # the contact law always has its tangential spring
+                        q_i = min(max(q_i - sig / c_i, 0.0), r)
+                        q_j = r - q_i
+                        kt = (ktab[ki, KC.G] + ktab[kj, KC.G]) * S * inv_r + mu[ki, kj] * kn
                         sq_mk = sq[kj, 0]
                         sq_jk = sq[kj, 1]
                         _neighbour_rows(nx, ny, nz, kg + kt, kt, -kn * nx, -kn * ny, -kn * nz,
                                         0.0, 0.0, 0.0, q_i, q_j, 0.0, sq_mi * sq_mk, sq_mi * sq_jk,
                                         sq_ji * sq_mk, sq_ji * sq_jk, ROT, acc)
-                        _own_add(own, nx, ny, nz, kn - kt, kg + kt, ROT, q_i, kt, 0.0)
+                        a_nn = kn - kt
+                        dxx += a_nn * nx * nx
+                        dyy += a_nn * ny * ny
+                        dzz += a_nn * nz * nz
+                        dxy += a_nn * nx * ny
+                        dxz += a_nn * nx * nz
+                        dyz += a_nn * ny * nz
+                        d_i += kg + kt
+                        if ROT:
+                            g = -q_i * kt
+                            tx += g * nx
+                            ty += g * ny
+                            tz += g * nz
+                            c2 = q_i * q_i * kt
+                            exx -= c2 * nx * nx
+                            eyy -= c2 * ny * ny
+                            ezz -= c2 * nz * nz
+                            exy -= c2 * nx * ny
+                            exz -= c2 * nx * nz
+                            eyz -= c2 * ny * nz
+                            e_i += c2
                 # many-body piece of U_i on u_i itself: 2C_i w_i w_iᵀ
+                wx = st[i, 2]
+                wy = st[i, 3]
+                wz = st[i, 4]
                 c_ii = st[i, 1]
-                _own_add(own, st[i, 2], st[i, 3], st[i, 4], c_ii, 0.0, False, 0.0, 0.0, 0.0)
-                _own_rows(own, sq_mi, sq_ji, far0, far1, far2, ROT, acc)
+                dxx += c_ii * wx * wx
+                dyy += c_ii * wy * wy
+                dzz += c_ii * wz * wz
+                dxy += c_ii * wx * wy
+                dxz += c_ii * wx * wz
+                dyz += c_ii * wy * wz
+                sm = sq_mi * sq_mi
+                acc[0] += _abs3(dxx + d_i, dxy, dxz) * sm + far0
+                acc[2] += _abs3(dxy, dyy + d_i, dyz) * sm + far1
+                acc[4] += _abs3(dxz, dyz, dzz + d_i) * sm + far2
+                if ROT:
+                    smj = sq_mi * sq_ji
+                    sjj = sq_ji * sq_ji
+                    acc[1] += (abs(ty) + abs(tz)) * smj
+                    acc[3] += (abs(tx) + abs(tz)) * smj
+                    acc[5] += (abs(tx) + abs(ty)) * smj
+                    acc[6] += (abs(ty) + abs(tz)) * smj
+                    acc[8] += (abs(tx) + abs(tz)) * smj
+                    acc[10] += (abs(tx) + abs(ty)) * smj
+                    acc[7] += _abs3(exx + e_i, exy, exz) * sjj
+                    acc[9] += _abs3(exy, eyy + e_i, eyz) * sjj
+                    acc[11] += _abs3(exz, eyz, ezz + e_i) * sjj
                 for a in range(12):
                     out[i, a] = acc[a]
 
