@@ -65,7 +65,7 @@ from numba import prange
 
 from .kernels import kinds as KC
 from .kernels.jit import JIT_FLAGS
-from .kernels.stable_rows import build_direct_rows, linked_pair_terms
+from .kernels.stable_rows import build_direct_rows
 from .kernels.sweep import bond_vector
 
 _PAR = dict(JIT_FLAGS, parallel=True)
@@ -335,7 +335,7 @@ def _build_rows(SHEAR, EXPLICIT, AVERAGED, BENDING, CONTACT):
     @numba.njit(**_PAR)
     def rows_pass(pos, nbr, nbr_pair, n_nbr, kind, ktab, shift, periodic, iface, hist, pair_i,
                   xi_bar, coef_c, w_sum, ginv, far_sum, kappa, c_ptr, c_idx, c_pair, c_hist, mu,
-                  marker, ids, blk, Lw, Tw, lo, eps, sq, st, out):
+                  marker, ids, blk, Lw, Tw, lo, eps, sq, out):
         """Rows of the mass-scaled stiffness, per thread chunk [lo[t], lo[t+1]).
 
         out[i] = for each of i's three translational rows (Σ over translational columns |A|,
@@ -388,18 +388,35 @@ def _build_rows(SHEAR, EXPLICIT, AVERAGED, BENDING, CONTACT):
                     j = nbr[i, k]
                     kj = kind[j]
                     p = nbr_pair[i, k]
-                    (nx, ny, nz, r, kp, ci_, cc, mb_ji, far, kg, kt, kr, q_i,
-                     q_j) = linked_pair_terms(pos, i, j, p, kind, ktab, shift, periodic, iface,
-                                              hist, st, sq)
+                    dx, dy, dz = bond_vector(pos, i, j, p, shift, periodic)
+                    r = sqrt(dx * dx + dy * dy + dz * dz)
+                    inv_r = 1.0 / r
+                    nx = dx * inv_r
+                    ny = dy * inv_r
+                    nz = dz * inv_r
+                    ci = KC.PAIR_BASE + kj * KC.NP
+                    cj = KC.PAIR_BASE + ki * KC.NP
+                    b_ij = ktab[ki, ci + KC.P_XI_BETA]
+                    b_ji = ktab[kj, cj + KC.P_XI_BETA]
+                    m_ij = 1.0          # the bond's weight at i and at j (interface bonds)
+                    m_ji = 1.0
+                    if iface:
+                        m_ij = shift[p, 5] if i < j else shift[p, 6]
+                        m_ji = shift[p, 6] if i < j else shift[p, 5]
+                    g_i = sq[ki, 2]
+                    g_j = sq[kj, 2]
                     sj = _slot(j, mk, idt, bl, cnt) if AVERAGED else 1
                     # central pair pieces of U_i and U_j: k_p n nᵀ on u_j − u_i
+                    kp = 2.0 * (m_ij * g_i * b_ij * b_ij + m_ji * g_j * b_ji * b_ji)
                     _add_outer(bl, si, 0, 0, kp, nx, ny, nz, nx, ny, nz)
                     # many-body piece of U_i, row i: 2C_i w_i ⊗ (β_ij n_ij on u_j)
+                    ci_ = coef_c[i] * m_ij * b_ij
                     _add_outer(bl, sj, 0, 0, -ci_, w_sum[i, 0], w_sum[i, 1], w_sum[i, 2],
                                nx, ny, nz)
                     # many-body piece of U_j, row i (block −β_ji n_ij on u_i): couples to
                     # u_j (−Σβn of j) and to every neighbour l of j (β_jl n_jl); with the
                     # central −k_p n nᵀ: n ⊗ (cc w_j − k_p n)
+                    cc = coef_c[j] * m_ji * b_ji
                     _add_outer(bl, sj, 0, 0, 1.0, nx, ny, nz, cc * w_sum[j, 0] - kp * nx,
                                cc * w_sum[j, 1] - kp * ny, cc * w_sum[j, 2] - kp * nz)
                     if AVERAGED:
@@ -417,20 +434,54 @@ def _build_rows(SHEAR, EXPLICIT, AVERAGED, BENDING, CONTACT):
                         # its block on u_i itself (l = i) exactly; on j's other neighbours by
                         # the triangle inequality from j's precomputed Σ_l β_jl |n_jl|₁ /√m_l
                         # (3x cheaper than exact blocks; measured 1-10 % looser bound)
-                        _add_outer(bl, si, 0, 0, cc * mb_ji, nx, ny, nz, nx, ny, nz)
-                        far0 += far * abs(nx)
-                        far1 += far * abs(ny)
-                        far2 += far * abs(nz)
+                        _add_outer(bl, si, 0, 0, cc * m_ji * b_ji, nx, ny, nz, nx, ny, nz)
+                        f = abs(cc) * sq[ki, 0] * (
+                            far_sum[j] - m_ji * b_ji * (abs(nx) + abs(ny) + abs(nz))
+                            * sq[ki, 0])
+                        far0 += f * abs(nx)
+                        far1 += f * abs(ny)
+                        far2 += f * abs(nz)
                     # prestress (geometric) stiffness, all directions
+                    a_lo = i if i < j else j
+                    ka = kind[a_lo]
+                    kb = kj if a_lo == i else ki
+                    S = ktab[ka, KC.PAIR_BASE + kb * KC.NP + KC.P_AREA]
+                    ca = ktab[ka, KC.C]
+                    cb = ktab[kb, KC.C]
+                    xa = xi_bar[a_lo]
+                    xb = xi_bar[j if a_lo == i else i]
+                    pc = KC.PAIR_BASE + kb * KC.NP
+                    q_a = (ktab[ka, pc + KC.P_Q_ALPHA] + ktab[ka, pc + KC.P_Q_BETA] * r
+                           + (ktab[ka, KC.B] * xa - ktab[kb, KC.B] * xb) * ktab[ka, pc + KC.P_INV_CSUM])
+                    if iface:
+                        sig = -ca * (q_a - ktab[ka, pc + KC.P_Q_BETA] * shift[p, 3]
+                                     - ktab[ka, KC.A]) + ktab[ka, KC.B] * xa
+                        S, q_a = _interface_pair(shift, p, ktab, ka, kb, pc, r, q_a)
+                    else:
+                        sig = -ca * (q_a - ktab[ka, KC.A]) + ktab[ka, KC.B] * xa
+                    tau = sqrt(hist[p, 0] ** 2 + hist[p, 1] ** 2 + hist[p, 2] ** 2)
+                    # the tangential spring's pull S τ²/(2 (G_a + G_b)) along n: its turn
+                    # with n (τ²/(2 G_sum)) and its change with the shear angle (S τ / r)
+                    pull = 0.0
+                    if tau > 0.0:
+                        pull = tau * tau / (2.0 * (ktab[ka, KC.G] + ktab[kb, KC.G]))
+                    kg = (abs(sig) + 2.0 * tau + pull) * S * inv_r
                     for a in range(3):
                         bl[si, a, a] += kg
                         bl[sj, a, a] -= kg
                     if SHEAR:
+                        # slip levers from i's and j's side
+                        q_i = q_a if a_lo == i else r - q_a
+                        q_j = r - q_i
+                        kt = ktab[ka, pc + KC.P_GSUM] * S * inv_r
                         if AVERAGED:
                             # |x + y|² ≤ (1+ε)|x|² + (1+1/ε)|y|²: the spin part y is in kappa
                             kt = (1.0 + eps) * kt
                         _add_slip(bl, si, sj, kt, nx, ny, nz, q_i, q_j, ROT)
                         if BENDING:
+                            kr = ktab[ka, pc + KC.P_KR]
+                            if iface:
+                                kr = ktab[ka, pc + KC.P_GSUM] * S * S / (12.0 * (ktab[ka, KC.A] + ktab[kb, KC.A]))
                             for a in range(3):
                                 bl[si, 3 + a, 3 + a] += kr
                                 bl[sj, 3 + a, 3 + a] -= kr
@@ -871,7 +922,7 @@ def stiffness_bound(system, ws: Workspace | None = None, eps: float = 1.0,
               system.shift, periodic, iface, hist, system.pair_i, ws.xi_bar, ws.coef_c, ws.w_sum,
               ws.ginv, ws.far_sum, ws.kappa, c_ptr, c_idx, c_pair, c_hist, system.mu_table, ws.marker,
               ws.ids, ws.blk, ws.L, ws.T, ws.lo, eps,
-              _kind_columns(system.ktab), ws.st, ws.rows)
+              _kind_columns(system.ktab), ws.rows)
     lam, w = best_weight(ws.rows, explicit, ws.pooled)
     return StableBound(lam=lam, weight=w, seconds=time.perf_counter() - t0, rows=ws.rows,
                        rows_recomputed=n), ws

@@ -66,70 +66,6 @@ def _neighbour_rows(nx, ny, nz, kd, kt, vx, vy, vz, ux, uy, uz, q_i, q_j, kr, sm
         acc[11] += _abs3(-c * nz * nx, -c * nz * ny, c * (1.0 - nz * nz) - kr) * sjj
 
 
-@numba.njit(**JIT_FLAGS)
-def linked_pair_terms(pos, i, j, p, kind, ktab, shift, periodic, iface, hist, st, sq):
-    """The scalars of linked pair p = (i, j) in row i of the bound (design/mca-model.md §2–5,
-    as kernels/sweep.py applies them), for both row passes: (n_x, n_y, n_z, r, k_p — central
-    pieces of U_i and U_j, c_i — 2C_i m_ij β_ij, c_j — 2C_j m_ji β_ji, m_ji β_ji, the far
-    factor — the many-body law of U_j on j's other neighbours by the triangle inequality
-    (times |n_a| per row), k_g — prestress, k_t — the slip spring (G_a + G_b) S/r, k_r —
-    bending, q_i, q_j — the slip levers from i's and j's side). ``st``: the packed star
-    values, ``sq``: per kind (√(1/m), √(1/J), g) (mca/stable.py)."""
-    ki = kind[i]
-    kj = kind[j]
-    dx, dy, dz = bond_vector(pos, i, j, p, shift, periodic)
-    r = sqrt(dx * dx + dy * dy + dz * dz)
-    inv_r = 1.0 / r
-    nx = dx * inv_r
-    ny = dy * inv_r
-    nz = dz * inv_r
-    b_ij = ktab[ki, KC.PAIR_BASE + kj * KC.NP + KC.P_XI_BETA]
-    b_ji = ktab[kj, KC.PAIR_BASE + ki * KC.NP + KC.P_XI_BETA]
-    m_ij = 1.0          # the bond's weight at i and at j (interface bonds)
-    m_ji = 1.0
-    if iface:
-        m_ij = shift[p, 5] if i < j else shift[p, 6]
-        m_ji = shift[p, 6] if i < j else shift[p, 5]
-    kp = 2.0 * (m_ij * sq[ki, 2] * b_ij * b_ij + m_ji * sq[kj, 2] * b_ji * b_ji)
-    ci_ = st[i, 1] * m_ij * b_ij
-    cc = st[j, 1] * m_ji * b_ji
-    # many-body piece of U_j on j's other neighbours (its piece on u_i itself is exact)
-    sq_mi = sq[ki, 0]
-    far = abs(cc) * sq_mi * (st[j, 5] - m_ji * b_ji * (abs(nx) + abs(ny) + abs(nz)) * sq_mi)
-    # prestress (geometric) stiffness, all directions
-    a_lo = i if i < j else j
-    ka = kind[a_lo]
-    kb = kj if a_lo == i else ki
-    pc = KC.PAIR_BASE + kb * KC.NP
-    S = ktab[ka, pc + KC.P_AREA]
-    ca = ktab[ka, KC.C]
-    xa = st[a_lo, 0]
-    xb = st[j if a_lo == i else i, 0]
-    q_a = (ktab[ka, pc + KC.P_Q_ALPHA] + ktab[ka, pc + KC.P_Q_BETA] * r
-           + (ktab[ka, KC.B] * xa - ktab[kb, KC.B] * xb) * ktab[ka, pc + KC.P_INV_CSUM])
-    kr = ktab[ka, pc + KC.P_KR]
-    if iface:
-        # the law at r − δ, the gap shared in proportion to the sizes (kernels/sweep.py)
-        delta = shift[p, 3]
-        a_a = ktab[ka, KC.A]
-        sig = -ca * (q_a - ktab[ka, pc + KC.P_Q_BETA] * delta - a_a) + ktab[ka, KC.B] * xa
-        q_a = q_a - ktab[ka, pc + KC.P_Q_BETA] * delta + delta * a_a / (a_a + ktab[kb, KC.A])
-        S = shift[p, 4]
-        kr = ktab[ka, pc + KC.P_GSUM] * S * S / (12.0 * (a_a + ktab[kb, KC.A]))
-    else:
-        sig = -ca * (q_a - ktab[ka, KC.A]) + ktab[ka, KC.B] * xa
-    tau = sqrt(hist[p, 0] ** 2 + hist[p, 1] ** 2 + hist[p, 2] ** 2)
-    # the tangential spring's pull S τ²/(2 (G_a + G_b)) along n: its turn with n
-    # (τ²/(2 G_sum)) and its change with the shear angle (S τ / r)
-    pull = 0.0
-    if tau > 0.0:
-        pull = tau * tau / (2.0 * (ktab[ka, KC.G] + ktab[kb, KC.G]))
-    kg = (abs(sig) + 2.0 * tau + pull) * S * inv_r
-    q_i = q_a if a_lo == i else r - q_a
-    kt = ktab[ka, pc + KC.P_GSUM] * S * inv_r
-    return nx, ny, nz, r, kp, ci_, cc, m_ji * b_ji, far, kg, kt, kr, q_i, r - q_i
-
-
 def build_direct_rows(SHEAR, EXPLICIT, BENDING, CONTACT):
     """The closed-form row pass for one set of active laws (closure constants); arguments
     and output as mca/stable.py's slot-based pass (without averaged rotation; the star values
@@ -175,16 +111,66 @@ def build_direct_rows(SHEAR, EXPLICIT, BENDING, CONTACT):
                     j = nbr[i, k]
                     kj = kind[j]
                     p = nbr_pair[i, k]
-                    (nx, ny, nz, r, kp, ci_, cc, mb_ji, far, kg, kt, kr, q_i,
-                     q_j) = linked_pair_terms(pos, i, j, p, kind, ktab, shift, periodic, iface,
-                                              hist, st, sq)
-                    far0 += far * abs(nx)
-                    far1 += far * abs(ny)
-                    far2 += far * abs(nz)
-                    if not SHEAR:
-                        kt = 0.0
-                    if not (SHEAR and BENDING):
-                        kr = 0.0
+                    dx, dy, dz = bond_vector(pos, i, j, p, shift, periodic)
+                    r = sqrt(dx * dx + dy * dy + dz * dz)
+                    inv_r = 1.0 / r
+                    nx = dx * inv_r
+                    ny = dy * inv_r
+                    nz = dz * inv_r
+                    b_ij = ktab[ki, KC.PAIR_BASE + kj * KC.NP + KC.P_XI_BETA]
+                    b_ji = ktab[kj, KC.PAIR_BASE + ki * KC.NP + KC.P_XI_BETA]
+                    m_ij = 1.0          # the bond's weight at i and at j (interface bonds)
+                    m_ji = 1.0
+                    if iface:
+                        m_ij = shift[p, 5] if i < j else shift[p, 6]
+                        m_ji = shift[p, 6] if i < j else shift[p, 5]
+                    kp = 2.0 * (m_ij * sq[ki, 2] * b_ij * b_ij + m_ji * sq[kj, 2] * b_ji * b_ji)
+                    ci_ = st[i, 1] * m_ij * b_ij
+                    cc = st[j, 1] * m_ji * b_ji
+                    # many-body piece of U_j on u_i itself, exactly; on j's other neighbours by
+                    # the triangle inequality from j's Σ_l β_jl |n_jl|₁ /√m_l
+                    f = abs(cc) * sq_mi * (st[j, 5] - m_ji * b_ji * (abs(nx) + abs(ny) + abs(nz))
+                                           * sq_mi)
+                    far0 += f * abs(nx)
+                    far1 += f * abs(ny)
+                    far2 += f * abs(nz)
+                    # prestress (geometric) stiffness, all directions
+                    a_lo = i if i < j else j
+                    ka = kind[a_lo]
+                    kb = kj if a_lo == i else ki
+                    pc = KC.PAIR_BASE + kb * KC.NP
+                    S = ktab[ka, pc + KC.P_AREA]
+                    ca = ktab[ka, KC.C]
+                    xa = st[a_lo, 0]
+                    xb = st[j if a_lo == i else i, 0]
+                    q_a = (ktab[ka, pc + KC.P_Q_ALPHA] + ktab[ka, pc + KC.P_Q_BETA] * r
+                           + (ktab[ka, KC.B] * xa - ktab[kb, KC.B] * xb) * ktab[ka, pc + KC.P_INV_CSUM])
+                    if iface:
+                        sig = -ca * (q_a - ktab[ka, pc + KC.P_Q_BETA] * shift[p, 3]
+                                     - ktab[ka, KC.A]) + ktab[ka, KC.B] * xa
+                        delta = shift[p, 3]
+                        a_a = ktab[ka, KC.A]
+                        q_a = q_a - ktab[ka, pc + KC.P_Q_BETA] * delta + delta * a_a / (a_a + ktab[kb, KC.A])
+                        S = shift[p, 4]
+                    else:
+                        sig = -ca * (q_a - ktab[ka, KC.A]) + ktab[ka, KC.B] * xa
+                    tau = sqrt(hist[p, 0] ** 2 + hist[p, 1] ** 2 + hist[p, 2] ** 2)
+                    pull = 0.0
+                    if tau > 0.0:
+                        pull = tau * tau / (2.0 * (ktab[ka, KC.G] + ktab[kb, KC.G]))
+                    kg = (abs(sig) + 2.0 * tau + pull) * S * inv_r
+                    kt = 0.0
+                    kr = 0.0
+                    q_i = 0.0
+                    q_j = 0.0
+                    if SHEAR:
+                        q_i = q_a if a_lo == i else r - q_a
+                        q_j = r - q_i
+                        kt = ktab[ka, pc + KC.P_GSUM] * S * inv_r
+                        if BENDING:
+                            kr = ktab[ka, pc + KC.P_KR]
+                            if iface:
+                                kr = ktab[ka, pc + KC.P_GSUM] * S * S / (12.0 * (ktab[ka, KC.A] + ktab[kb, KC.A]))
                     # the off-diagonal block (i, j)
                     sq_mk = sq[kj, 0]
                     sq_jk = sq[kj, 1]
@@ -195,7 +181,7 @@ def build_direct_rows(SHEAR, EXPLICIT, BENDING, CONTACT):
                                     q_i, q_j, kr, sq_mi * sq_mk, sq_mi * sq_jk, sq_ji * sq_mk,
                                     sq_ji * sq_jk, ROT, acc)
                     # i's own block
-                    a_nn = kp + cc * mb_ji - kt
+                    a_nn = kp + cc * m_ji * b_ji - kt
                     dxx += a_nn * nx * nx
                     dyy += a_nn * ny * ny
                     dzz += a_nn * nz * nz
