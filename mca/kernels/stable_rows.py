@@ -16,6 +16,11 @@ so the absolute row sums are taken from these scalars at once, in registers, and
 block is accumulated as a few sums over its pairs (a symmetric 3×3, a vector and a scalar
 per part) instead of 6×6 blocks per slot. The result is the same row sums as the slot-based
 pass of mca/stable.py (to round-off, tests/mca/test_stable_step.py), at about half the cost.
+
+The pair's and the contact's scalars are written out here and in the slot pass on purpose:
+moved into a shared @njit helper returning them as a tuple (not inlined by numba 0.56) the
+pass cost 1.5x more (1.51 → 2.30 step-times, FCC 10⁵, one thread). The test above keeps the
+two in agreement.
 """
 from __future__ import annotations
 
