@@ -122,7 +122,26 @@ def _measure(msh, kinematics: str, steps: int, rounds: int) -> dict:
                                               s._v_old, *fl, s.m, 0.0, 0.0, 0.0, 3 * s.n_owned_nodes)
 
     out["vector updates"] = _timed(comm, vectors, steps, rounds)
+    _memory_figures(s, kinematics, out)
     return out
+
+
+def _memory_figures(s, kinematics: str, out: dict) -> None:
+    """The step's minimal traffic per dof (hybrid/benchmarks/memory.py): u, v and the forces
+    read and written; the hypoelastic path also its stresses (read and written), the cell
+    table and the node coordinates (read); the linear path the matrix K (read)."""
+    from hybrid.benchmarks import memory as mm
+    dofs = s.u.x.array.size
+    rw = [s.u.x.array, s.v.x.array, s._f_int.x.array]
+    if kinematics == "hypoelastic":
+        ro = [s._cells_u, s._x]
+        rw.append(s.sigma)
+        extra = 0
+    else:
+        ro = []
+        info = s.stiffness().getInfo()
+        extra = int(info["nz_used"]) * 12          # AIJ: a double and an int per entry
+    out["_streamed_bytes_per_dof"] = (mm.streamed_bytes(rw, ro) + extra) / dofs
 
 
 def run(args) -> int:
@@ -133,16 +152,30 @@ def run(args) -> int:
 
     if args.cells < 100 or args.steps < 1 or args.repeat < 1:
         raise InputError("--cells must be >= 100, --steps >= 1 and --repeat >= 1")
+    from hybrid.benchmarks import memory as mm
     comm = MPI.COMM_WORLD
+    baseline = mm.rss_bytes()              # interpreter and libraries, before the mesh
     t0 = time.perf_counter()
     msh = _mesh(args.mesh, args.cells, comm)
     cells = comm.allreduce(msh.topology.index_map(3).size_local, op=MPI.SUM)
     result = {"cells": cells, "ranks": comm.size, "mesh": args.mesh, "steps": args.steps,
               "repeat": args.repeat, "mesh_seconds": time.perf_counter() - t0, "paths": {}}
+    bandwidth = mm.copy_bandwidth()
+    result["copy_bandwidth_gb_s"] = bandwidth / 1e9
     for path in ("linear", "hypoelastic"):
         times = _measure(msh, path, args.steps, args.repeat)
+        streamed = times.pop("_streamed_bytes_per_dof")
         result["paths"][path] = {k: {"us_per_step": 1e6 * v, "ns_per_cell": 1e9 * v / cells}
                                  for k, v in times.items()}
+        dofs = comm.allreduce(3 * msh.geometry.x.shape[0], op=MPI.SUM)
+        result[f"streamed_bytes_per_dof_{path}"] = streamed
+        result[f"bandwidth_fraction_{path}"] = (dofs * streamed / times["step"]) / (bandwidth * comm.size)
+    result["peak_rss_bytes"] = comm.allreduce(mm.peak_rss_bytes(), op=MPI.SUM)
+    result["baseline_rss_bytes"] = comm.allreduce(baseline, op=MPI.SUM)
+    # what the mesh, both solvers and their operators held at the peak, per dof (the gmsh
+    # build's own peak included when it was the largest)
+    result["peak_rss_bytes_per_dof"] = (result["peak_rss_bytes"] - result["baseline_rss_bytes"]) / comm.allreduce(
+        3 * msh.topology.index_map(0).size_local, op=MPI.SUM)
     lin = result["paths"]["linear"]["step"]["ns_per_cell"]
     hyp = result["paths"]["hypoelastic"]["step"]["ns_per_cell"]
     result["hypoelastic_over_linear"] = hyp / lin
@@ -160,6 +193,14 @@ def run(args) -> int:
                 for part, t in parts.items():
                     print(f"{path:12s} {part:18s} {t['us_per_step']:10.1f} {t['ns_per_cell']:9.1f}")
             print(f"hypoelastic / linear step cost: {hyp / lin:.2f}")
+            print(f"memory: peak RSS {result['peak_rss_bytes'] / 2**20:.0f} MiB, "
+                  f"{result['peak_rss_bytes_per_dof']:.0f} B per dof above the "
+                  f"{result['baseline_rss_bytes'] / 2**20:.0f} MiB baseline; copy bandwidth "
+                  f"{result['copy_bandwidth_gb_s']:.1f} GB/s per rank; the step streams at "
+                  f"least " + ", ".join(
+                      f"{p} {result[f'streamed_bytes_per_dof_{p}']:.0f} B/dof "
+                      f"({100 * result[f'bandwidth_fraction_{p}']:.0f} % of the limit)"
+                      for p in result["paths"]))
             print("stable_dt (computed once per solver, SLEPc): "
                   + ", ".join(f"{p} {result[f'stable_dt_over_step_{p}']:.0f} steps"
                               for p in result["paths"]))

@@ -60,6 +60,8 @@ def run(args) -> int:
     if args.threads:
         numba.set_num_threads(args.threads)
     threads = numba.get_num_threads()
+    from hybrid.benchmarks import memory as mm
+    baseline = mm.rss_bytes()
     t0 = time.perf_counter()
     s = _cube(args.packing, args.automata, args.rotation, args.central_only)
     build = time.perf_counter() - t0
@@ -78,6 +80,7 @@ def run(args) -> int:
     wall = float(np.median(times))
     stable_figures = _stable_costs(s, wall / args.steps, args.repeat)
     split, split_ns, sweep = _split(s, max(10, args.steps // 4))
+    mem = _memory(s, s.n * args.steps / wall, baseline)
     out = {"packing": args.packing, "rotation": s.physics().kernel.rotation,
            "central_only": args.central_only, "automata": s.n, "pairs": s.n_pairs,
            "threads": threads, "steps": args.steps,
@@ -86,7 +89,7 @@ def run(args) -> int:
            "split_fraction": split, "split_ns_per_automaton": split_ns, "sweep": sweep,
            "build_s": build, "stable_dt_s": stable_s, "compile_or_load_s": warm,
            "stable_first_over_step": stable_s / (wall / args.steps), **stable_figures,
-           "memory_estimate": memory,
+           "memory_estimate": memory, **mem,
            "effects": {k: v["on"] for k, v in s.physics().as_dict()["effects"].items()}}
     if args.json:
         print(json.dumps(out))
@@ -95,10 +98,35 @@ def run(args) -> int:
         print(f"{out['automata']} automata ({args.packing}), {threads} thread(s): "
               f"{out['automaton_steps_per_s'] / 1e6:.2f} M automaton-steps/s "
               f"({out['ns_per_automaton_step']:.1f} ns per automaton-step); split {split}")
+        print(f"memory: {mem['bytes_per_automaton']:.0f} B per automaton held in arrays, "
+              f"{mem['peak_rss_bytes_per_automaton']:.0f} B at the peak RSS "
+              f"({mem['peak_rss_bytes'] / 2**20:.0f} MiB); copy bandwidth "
+              f"{mem['copy_bandwidth_gb_s']:.1f} GB/s, the step streams at least "
+              f"{mem['streamed_bytes_per_automaton_step']:.0f} B per automaton-step: "
+              f"{100 * mem['bandwidth_fraction']:.0f} % of the bandwidth limit")
         print(f"stable step: first call {stable_s:.3f} s ({out['stable_first_over_step']:.2f} "
               f"step-times), re-derivation {out['stable_over_step']:.2f} step-times, "
               f"incremental {out['stable_incremental_over_step']:.2f}")
     return 0
+
+
+def _memory(s, rate: float, baseline: int) -> dict:
+    """Bytes held per automaton (the system's arrays, contact list included), peak RSS (and
+    per automaton above the ``baseline`` RSS before the build), the
+    measured copy bandwidth and the step's bandwidth fraction (hybrid/benchmarks/memory.py;
+    the step reads and writes positions, velocities, spins, pair history and mean strains,
+    and reads the neighbour tables and kinds)."""
+    from hybrid.benchmarks import memory as mm
+    held = mm.held_bytes(s)
+    bw = mm.copy_bandwidth()
+    streamed = mm.streamed_bytes((s.positions, s.half_step_velocities, s.angular_velocities,
+                                  s.history, s.xi_bar),
+                                 (s.nbr, s.nbr_pair, s.n_nbr, s.kind)) / s.n
+    peak = mm.peak_rss_bytes()
+    return {"bytes_per_automaton": held / s.n, "peak_rss_bytes": peak,
+            "peak_rss_bytes_per_automaton": (peak - baseline) / s.n,
+            "copy_bandwidth_gb_s": bw / 1e9, "streamed_bytes_per_automaton_step": streamed,
+            "bandwidth_fraction": rate * streamed / bw}
 
 
 def _stable_costs(s, step_s: float, repeat: int) -> dict:
