@@ -62,8 +62,9 @@ def test_uniform_dilation_stays_uniform_in_the_discrete_region():
     print("patch", r["stress_error"], r["stress_error_history"])
     # measured worst 1.3 % sampled every 30 steps (2.2 % sampled every 6: the stress
     # oscillates) (SC, 4 overlap rows, elements of 2 d): above the 1 % goal; the
-    # residual is the lattice sampling of the P1 shape functions in the overlap
-    assert r["stress_error"] < 0.05
+    # residual is the lattice sampling of the P1 shape functions in the overlap. The
+    # bound sits at 3x the measured worst sample (was 0.05, which a regression to 4 % passed)
+    assert r["stress_error"] < 0.039
     assert r["at_rest_max_speed"] < 1e-9                 # measured 1.8e-11 (lattice round-off)
 
 
