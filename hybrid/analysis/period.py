@@ -50,6 +50,11 @@ from mca.errors import InputError, NumericalError
 
 #: fewest residual degrees of freedom 2K − m of a fit (for its noise estimate s²)
 MIN_DOF = 3
+#: farthest the fit may move the fundamental from the spectrum's interpolated peak (bins):
+#: a clear line's peak is within a small fraction of a bin of it (the tests' pulse trains of
+#: 4 and 8 periods: |f_fit − f_peak| < 0.05 bin); a fit that moves it by a bin has found
+#: another optimum (the default tribo record with a quadratic trend: 0.998 bin, to 45.5 nm)
+MAX_MOVE_BINS = 0.5
 
 
 @dataclass(frozen=True)
@@ -154,11 +159,12 @@ def fit_harmonics(t, y, f_guess: float, *, harmonics: int = 3, trend_order: int 
     problem = _BandProblem(y, k, harmonics, trend_order)
     nu_scan = problem.scan(f0 * duration)
     theta = problem.solve(nu_scan)
-    if abs(theta[0] - nu_scan) > 1.0:
+    if abs(theta[0] - nu_scan) > 1.0 or abs(theta[0] - f0 * duration) > MAX_MOVE_BINS:
         raise NumericalError(
-            f"fit_harmonics: the least-squares fit of the fundamental moved from "
-            f"{nu_scan / duration:.6g} Hz to {theta[0] / duration:.6g} Hz (more than a bin): "
-            "no clear line near f_guess, or a record too noisy for its harmonics")
+            f"fit_harmonics: the least-squares fit of the fundamental moved from the spectrum's "
+            f"peak at {f0:.6g} Hz to {theta[0] / duration:.6g} Hz (more than {MAX_MOVE_BINS} "
+            f"bin): no clear line near f_guess, a record too noisy for its harmonics, or a "
+            f"trend of too high a degree trading off with the line over a short record")
     sigma_nu, s = problem.uncertainty(theta)
     h = harmonics
     return HarmonicFit(frequency_hz=float(theta[0] / duration),

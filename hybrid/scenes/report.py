@@ -23,6 +23,10 @@ from hybrid.results.series import write_series
 _AXES = {"x": 1, "y": 2, "z": 3}
 
 
+#: the period fit's polynomial trend degree for each ``detrend`` of an analysis
+TREND_ORDER = {"linear": 1, "constant": 0, "none": 0}
+
+
 def analyse(spec, record: np.ndarray) -> tuple[dict, object, list]:
     """The summary entry of one analysis, its spectrum, and the peaks."""
     from hybrid.analysis import spectrum as sp
@@ -59,11 +63,17 @@ def analyse(spec, record: np.ndarray) -> tuple[dict, object, list]:
             entry["warning"] = (f"period of {spec.period_line!r} not estimated: the line is not a "
                                 f"peak of the spectrum (no pores under the track, or too weak)")
             return entry, spectrum, peaks
+        from mca.errors import NumericalError
+        # the fit's polynomial trend is the analysis's own detrend (linear: degree 1). A
+        # quadratic over three periods trades off with the fundamental: on the default
+        # scene's record it locked onto 45.5 nm (P = 30 nm; degree 0 and 1: 30.2, 29.9 nm)
+        trend_order = TREND_ORDER[spec.detrend]
+        entry["period_trend_order"] = trend_order
         try:
             period, sigma = sp.estimate_period(t, y, spec.period_speed, spec.period_speed / f_line,
-                                               harmonics=spec.harmonics)
-        except InputError as err:      # e.g. a record shorter than two periods: say so
-            entry["warning"] = f"period of {spec.period_line!r} not estimated: {err}"
+                                               harmonics=spec.harmonics, trend_order=trend_order)
+        except (InputError, NumericalError) as err:   # a record too short, a fit that left
+            entry["warning"] = f"period of {spec.period_line!r} not estimated: {err}"   # the line
         else:
             entry["pore_period_estimate_m"] = period
             entry["pore_period_uncertainty_m"] = sigma

@@ -381,3 +381,43 @@ def test_plots_write_png_with_expected_lines_and_never_overwrite(tmp_path):
     with pytest.raises(InputError, match=r"^columns\['F'\]"):
         plot_series(tmp_path / "bad.png", t, {"F": y[:-1]}, "N")
     assert not (tmp_path / "bad.png").exists()
+
+
+# ---------------------------------------------------------------- the default scene's record
+
+def _default_scene_record():
+    """The embedded default scene's friction record (tests/hybrid/data: block means of 10
+    samples of a `hybrid run` record, three pore periods; F_x stored as float32) as the
+    4-column record of a reaction."""
+    import os
+    z = np.load(os.path.join(os.path.dirname(__file__), "data", "tribo_reduced_friction_x.npz"))
+    fx = z["fx"].astype(float)
+    t = z["t0"] + z["dt"] * np.arange(fx.size)
+    return np.column_stack([t, fx, np.zeros_like(fx), np.zeros_like(fx)])
+
+
+def test_default_scene_record_gives_the_pore_period():
+    """The scene's own analysis (tribo-reduced.toml) on its friction record: the pores' period
+    P = 30 nm (the scene's pore spacing, not fitted) from three periods of record. Measured
+    30.21 ± 0.51 nm with the analysis's linear trend (29.98 ± 0.47 on the full-rate record);
+    with a quadratic trend the fit traded off with the line and reported 45.5 ± 0.8 nm (the
+    summary of every default run until the trend followed the analysis's detrend)."""
+    from hybrid.scenes.library import load
+    from hybrid.scenes.report import analyse
+    spec = load("tribo-reduced").analyses[0]
+    entry, _, _ = analyse(spec, _default_scene_record())
+    p, s = entry["pore_period_estimate_m"], entry["pore_period_uncertainty_m"]
+    print(f"default scene: P = {p * 1e9:.2f} ± {s * 1e9:.2f} nm (trend {entry['period_trend_order']})")
+    assert entry["period_trend_order"] == 1
+    assert abs(p - 30e-9) < 3 * s and 0.2e-9 < s < 1.5e-9
+
+
+def test_a_fit_that_leaves_the_spectrum_peak_is_refused():
+    """With a quadratic trend the same record's fit moves the fundamental from the spectrum's
+    peak (171 MHz) to 110 MHz, about a bin: refused (more than half a bin), not reported."""
+    from mca.errors import NumericalError
+    r = _default_scene_record()
+    t, y = r[:, 0], r[:, 1]
+    keep = t >= t[0] + 0.1 * (t[-1] - t[0])
+    with pytest.raises(NumericalError, match="more than 0.5 bin"):
+        fit_harmonics(t[keep], y[keep], 5.0 / 30e-9, harmonics=3, trend_order=2)
