@@ -1,0 +1,347 @@
+"""``hybrid study cost CASE --vary KEY=v1,v2,... [--vary ...]``: accuracy versus cost.
+
+Every combination of the ``--vary`` values (the full grid; knobs not varied keep their
+defaults, ``--fix KEY=V`` sets one) is run in its own child process
+(``python -m hybrid.studies.cost_cases``), so that the wall time and the peak memory are the
+run's own: wall clock around the child (interpreter start, imports and the run), peak
+resident memory from the child's resource usage (``os.wait4``, ru_maxrss) and, as a check,
+the child's own ``VmHWM``. Per run: the knob values, the errors against the analytic value,
+or against the finest run of the grid (``reference: finest``, for figures without a
+formula: the finest run is the one finest in every ordered knob; its own errors are 0 by
+construction and it is flagged), wall time, peak memory.
+
+Outputs (``--output DIR``, a fresh numbered folder if DIR exists): ``cost.json`` (the
+summary, schema below), ``cost.txt`` (the table) and ``cost.png`` (Pareto plot: each error
+against wall time, log-log, the non-dominated runs joined). Cases and their knobs:
+hybrid.studies.cost_cases.
+
+Schema ``hybrid.study.cost/1``: ``{schema, case, description, reference, headline,
+varied: {key: [values]}, fixed: {key: value}, runs: [{knobs, errors: {key: value|null},
+errors_reference: {key: "analytic"|"finest"}, figures, wall_s, child_wall_s,
+peak_rss_bytes, vm_hwm_bytes, finest, returncode, error}], pareto: [run indices],
+wall_s, files}``.
+"""
+from __future__ import annotations
+
+import itertools
+import json
+import math
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from mca.errors import InputError
+
+SCHEMA = "hybrid.study.cost/1"
+
+
+def parse_vary(items, case) -> dict:
+    """``["KEY=v1,v2", ...]`` -> {key: [parsed values]} (order kept, a key once)."""
+    out = {}
+    for text in items or []:
+        if "=" not in text:
+            raise InputError(f"--vary: expected KEY=v1,v2,..., got {text!r}")
+        key, vals = (s.strip() for s in text.split("=", 1))
+        knob = _knob(case, key, "--vary")
+        if key in out:
+            raise InputError(f"--vary: {key} given twice")
+        parts = [v.strip() for v in vals.split(",") if v.strip()]
+        if not parts:
+            raise InputError(f"--vary {key}: no values")
+        try:
+            out[key] = [knob.parse(v) for v in parts]
+        except InputError as exc:
+            raise InputError(f"--vary {key}: {exc}") from None
+    return out
+
+
+def parse_fix(items, case) -> dict:
+    out = {}
+    for text in items or []:
+        if "=" not in text:
+            raise InputError(f"--fix: expected KEY=VALUE, got {text!r}")
+        key, val = (s.strip() for s in text.split("=", 1))
+        knob = _knob(case, key, "--fix")
+        try:
+            out[key] = knob.parse(val)
+        except InputError as exc:
+            raise InputError(f"--fix {key}: {exc}") from None
+    return out
+
+
+def _knob(case, key, flag):
+    if key not in case.knobs:
+        raise InputError(f"{flag}: case {case.name} has no knob {key!r} "
+                         f"(knobs: {', '.join(case.knobs)})")
+    return case.knobs[key]
+
+
+def grid(case, varied: dict, fixed: dict) -> list[dict]:
+    """The knob dicts of the full grid of ``varied`` over the defaults and ``fixed``."""
+    base = {k: kn.default for k, kn in case.knobs.items()}
+    base.update(fixed)
+    keys = list(varied)
+    return [{**base, **dict(zip(keys, combo))} for combo in itertools.product(*(varied[k] for k in keys))]
+
+
+def run_child(case_name: str, knobs: dict, timeout: float | None = None) -> dict:
+    """One run in a child process: its result plus wall_s (around the child), peak_rss_bytes
+    (the child's ru_maxrss via os.wait4), returncode and, on failure, the child's last
+    stderr lines."""
+    cmd = [sys.executable, "-m", "hybrid.studies.cost_cases", case_name, json.dumps(knobs)]
+    env = dict(os.environ)
+    env.setdefault("PYTHONUNBUFFERED", "1")
+    with tempfile.TemporaryFile("w+") as err, tempfile.TemporaryFile("w+") as out:
+        t0 = time.perf_counter()
+        proc = subprocess.Popen(cmd, stdout=out, stderr=err, env=env)
+        deadline = None if timeout is None else t0 + timeout
+        while True:
+            pid, status, usage = os.wait4(proc.pid, os.WNOHANG if deadline else 0)
+            if pid:
+                break
+            if time.perf_counter() > deadline:
+                proc.kill()
+                pid, status, usage = os.wait4(proc.pid, 0)
+                break
+            time.sleep(0.05)
+        wall = time.perf_counter() - t0
+        proc.returncode = os.waitstatus_to_exitcode(status)    # reaped here, not by Popen
+        out.seek(0)
+        err.seek(0)
+        stdout, stderr = out.read(), err.read()
+    from hybrid.studies.cost_cases import MARKER
+    res = {"returncode": proc.returncode, "wall_s": wall,
+           "peak_rss_bytes": int(usage.ru_maxrss) * 1024, "error": None}
+    line = next((ln for ln in reversed(stdout.splitlines()) if ln.startswith(MARKER)), None)
+    if proc.returncode != 0 or line is None:
+        tail = "\n".join(stderr.strip().splitlines()[-5:])
+        res.update(errors={}, figures={}, child_wall_s=None, vm_hwm_bytes=None,
+                   error=f"exit {proc.returncode}: {tail}" if tail else f"exit {proc.returncode}")
+        return res
+    res.update(json.loads(line[len(MARKER):]))
+    return res
+
+
+def finest_index(case, runs) -> int | None:
+    """The run finest in every ordered knob (None if the grid has no such run)."""
+    ordered = [k for k, kn in case.knobs.items() if kn.finer]
+    best = None
+    for i, r in enumerate(runs):
+        if r["error"]:
+            continue
+        if best is None:
+            best = i
+            continue
+        b = runs[best]["knobs"]
+        if all(case.knobs[k].finer * (r["knobs"][k] - b[k]) >= 0 for k in ordered):
+            best = i
+    if best is None:
+        return None
+    b = runs[best]["knobs"]
+    ok = all(all(case.knobs[k].finer * (b[k] - r["knobs"][k]) >= 0 for k in ordered)
+             for r in runs if not r["error"])
+    return best if ok else None
+
+
+def add_finest_errors(case, runs) -> int | None:
+    """Errors of ``case.finest_errors`` against the finest run; returns its index."""
+    idx = finest_index(case, runs) if case.finest_errors else None
+    for i, r in enumerate(runs):
+        r["finest"] = i == idx
+        r["errors_reference"] = {k: "analytic" for k in r["errors"]}
+        for key, (fig, relative) in case.finest_errors.items():
+            r["errors_reference"][key] = "finest"
+            ref = None if idx is None else runs[idx]["figures"].get(fig)
+            val = r["figures"].get(fig)
+            if ref is None or val is None:
+                r["errors"][key] = None
+            else:
+                r["errors"][key] = val / ref - 1.0 if relative else val - ref
+    return idx
+
+
+def pareto(runs, key: str) -> list[int]:
+    """Indices of the runs not dominated in (wall time, |error key|), by wall time."""
+    pts = [(r["wall_s"], abs(r["errors"][key]), i) for i, r in enumerate(runs)
+           if r["errors"].get(key) is not None]
+    pts.sort()
+    front, best = [], math.inf
+    for w, e, i in pts:
+        if e < best:
+            front.append(i)
+            best = e
+    return front
+
+
+def run_study(case_name: str, varied: dict, fixed=None, timeout=None, warmup=False,
+              progress=None) -> dict:
+    """All runs of the grid, errors and the Pareto front of the headline error."""
+    from hybrid.studies.cost_cases import CASES
+    case = CASES[case_name]
+    fixed = fixed or {}
+    t0 = time.perf_counter()
+    knob_sets = grid(case, varied, fixed)
+    warm = None
+    if warmup and knob_sets:     # compile caches (numba, FFCx) filled, result not counted
+        warm = run_child(case_name, knob_sets[0], timeout)
+        warm = {"knobs": knob_sets[0], "wall_s": warm["wall_s"], "error": warm["error"]}
+    runs = []
+    for n, knobs in enumerate(knob_sets):
+        r = run_child(case_name, knobs, timeout)
+        r = {"knobs": knobs, **r}
+        runs.append(r)
+        if progress:
+            progress(n, len(knob_sets), r)
+    finest = add_finest_errors(case, runs)
+    out = {"schema": SCHEMA, "case": case_name, "description": case.description,
+           "reference": case.reference, "headline": case.headline,
+           "varied": varied, "fixed": {k: v for k, v in knob_sets[0].items() if k not in varied},
+           "runs": runs, "finest_run": finest,
+           "pareto": pareto(runs, case.headline), "warmup": warm,
+           "wall_s": time.perf_counter() - t0}
+    if case.finest_errors and finest is None:
+        out["note"] = "no run is finest in every ordered knob: errors against the finest run are null"
+    return out
+
+
+# ------------------------------------------------------------------------------ output
+def _fmt_knob(v):
+    return f"{v:g}" if isinstance(v, float) else str(v)
+
+
+def _fmt_err(v):
+    return "-" if v is None else f"{v:+.3e}"
+
+
+def format_table(result: dict) -> str:
+    runs = result["runs"]
+    keys = list(result["varied"]) or ["(defaults)"]
+    err_keys = []
+    for r in runs:
+        for k in r["errors"]:
+            if k not in err_keys:
+                err_keys.append(k)
+    head = keys + [f"{k}{' (vs finest)' if any(r.get('errors_reference', {}).get(k) == 'finest' for r in runs) else ''}"
+                   for k in err_keys] + ["wall s", "peak MB", "note"]
+    rows = []
+    for i, r in enumerate(runs):
+        note = []
+        if r.get("finest"):
+            note.append("reference: finest")
+        if i in result["pareto"]:
+            note.append("pareto")
+        if r["error"]:
+            note.append("FAILED: " + r["error"].splitlines()[-1][:80])
+        rows.append([_fmt_knob(r["knobs"][k]) if k in r["knobs"] else "" for k in keys]
+                    + [_fmt_err(r["errors"].get(k)) for k in err_keys]
+                    + [f"{r['wall_s']:.1f}", f"{r['peak_rss_bytes'] / 2**20:.0f}", ", ".join(note)])
+    widths = [max(len(h), *(len(row[j]) for row in rows)) for j, h in enumerate(head)]
+    lines = [f"== cost {result['case']}: {result['description']}",
+             f"   fixed: {', '.join(f'{k}={_fmt_knob(v)}' for k, v in result['fixed'].items()) or '-'}",
+             "  ".join(h.ljust(w) for h, w in zip(head, widths))]
+    lines += ["  ".join(c.ljust(w) for c, w in zip(row, widths)) for row in rows]
+    lines.append(f"wall {result['wall_s']:.1f} s (runs one after another; errors relative, "
+                 f"signed; headline {result['headline']})")
+    return "\n".join(lines)
+
+
+def plot_pareto(path, result: dict):
+    """One panel per error key: |error| against wall time (log-log), the Pareto front."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    from hybrid.results.folder import atomic_write
+    runs = result["runs"]
+    keys = []
+    for r in runs:
+        keys += [k for k, v in r["errors"].items() if k not in keys and v is not None and v != 0]
+    keys = keys or [result["headline"]]
+    ncol = min(3, len(keys))
+    nrow = math.ceil(len(keys) / ncol)
+    fig = Figure(figsize=(4.2 * ncol, 3.6 * nrow), dpi=100)
+    FigureCanvasAgg(fig)
+    varied = list(result["varied"])
+    for j, key in enumerate(keys):
+        ax = fig.add_subplot(nrow, ncol, j + 1)
+        pts = [(r["wall_s"], abs(r["errors"][key]), r) for r in runs
+               if r["errors"].get(key) not in (None, 0)]
+        if pts:
+            ax.loglog([p[0] for p in pts], [p[1] for p in pts], "o")
+            for w, e, r in pts:
+                ax.annotate(",".join(_fmt_knob(r["knobs"][k]) for k in varied), (w, e),
+                            fontsize=6, xytext=(3, 3), textcoords="offset points")
+            front = [pts_i for pts_i in pts if runs.index(pts_i[2]) in pareto(runs, key)]
+            front.sort(key=lambda p: p[0])
+            ax.loglog([p[0] for p in front], [p[1] for p in front], "-", color="C1", lw=1)
+        ref = {r.get("errors_reference", {}).get(key) for r in runs} - {None}
+        ax.set_title(f"{key}{' (vs finest)' if 'finest' in ref else ''}", fontsize=8)
+        ax.set_xlabel("wall time (s)")
+        ax.set_ylabel("|relative error|")
+    fig.suptitle(f"cost {result['case']}: {', '.join(varied)}", fontsize=9)
+    fig.tight_layout()
+    return atomic_write(Path(path), lambda tmp: fig.savefig(tmp, format="png"))
+
+
+def write_outputs(directory, result: dict) -> list[str]:
+    from hybrid.results.folder import atomic_write, results_folder
+    folder = results_folder(Path(directory))
+    folder.mkdir(parents=True, exist_ok=True)
+    png = plot_pareto(folder / "cost.png", result)
+    txt = atomic_write(folder / "cost.txt", lambda tmp: tmp.write_text(format_table(result) + "\n"))
+    files = [str(folder / "cost.json"), str(txt), str(png)]
+    atomic_write(folder / "cost.json",
+                 lambda tmp: tmp.write_text(json.dumps({**result, "files": files}, indent=1)))
+    return files
+
+
+# --------------------------------------------------------------------------------- CLI
+def register(sub) -> None:
+    import argparse
+
+    from hybrid.studies.cost_cases import CASES
+    knob_help = "; ".join(f"{n}: {', '.join(c.knobs)}" for n, c in CASES.items())
+    p = sub.add_parser("cost", help="accuracy versus wall time and memory for the knobs of a case",
+                       description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("case", choices=list(CASES), metavar="CASE", help=", ".join(CASES))
+    p.add_argument("--vary", action="append", default=[], metavar="KEY=v1,v2,..",
+                   help=f"values of one knob (repeatable: the full grid). Knobs: {knob_help}")
+    p.add_argument("--fix", action="append", default=[], metavar="KEY=V",
+                   help="a knob held at V instead of its default (repeatable)")
+    p.add_argument("--warmup", action="store_true",
+                   help="run the first grid point once before the grid (compile caches), not counted")
+    p.add_argument("--timeout", type=float, default=None, metavar="S",
+                   help="kill a run after S seconds (it is reported as failed)")
+    p.add_argument("--json", action="store_true", help="print the summary JSON")
+    p.add_argument("--output", metavar="DIR", help="write cost.json, cost.txt and cost.png here "
+                   "(a fresh numbered folder if DIR exists)")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from hybrid.studies.cost_cases import CASES
+    case = CASES[args.case]
+    varied = parse_vary(args.vary, case)
+    fixed = parse_fix(args.fix, case)
+    both = set(varied) & set(fixed)
+    if both:
+        raise InputError(f"--fix and --vary both set {', '.join(sorted(both))}")
+
+    def progress(n, total, r):
+        if not args.json:
+            state = "failed" if r["error"] else f"{r['wall_s']:.1f} s"
+            print(f"  run {n + 1}/{total} {r['knobs']}: {state}", file=sys.stderr, flush=True)
+
+    result = run_study(args.case, varied, fixed, args.timeout, args.warmup, progress)
+    if args.output:
+        result["files"] = write_outputs(args.output, result)
+    if args.json:
+        json.dump(result, sys.stdout, indent=1)
+        sys.stdout.write("\n")
+    else:
+        print(format_table(result))
+        for f in result.get("files", []):
+            print(f"  {f}")
+    return 1 if any(r["error"] for r in result["runs"]) else 0
