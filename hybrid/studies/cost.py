@@ -252,6 +252,7 @@ def plot_pareto(path, result: dict):
     """One panel per error key: |error| against wall time (log-log), the Pareto front."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
+    from matplotlib.ticker import FuncFormatter, NullFormatter
 
     from hybrid.results.folder import atomic_write
     runs = result["runs"]
@@ -278,6 +279,8 @@ def plot_pareto(path, result: dict):
             ax.loglog([p[0] for p in front], [p[1] for p in front], "-", color="C1", lw=1)
         ref = {r.get("errors_reference", {}).get(key) for r in runs} - {None}
         ax.set_title(f"{key}{' (vs finest)' if 'finest' in ref else ''}", fontsize=8)
+        ax.xaxis.set_minor_formatter(NullFormatter())
+        ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
         ax.set_xlabel("wall time (s)")
         ax.set_ylabel("|relative error|")
     fig.suptitle(f"cost {result['case']}: {', '.join(varied)}", fontsize=9)
@@ -331,7 +334,8 @@ def run(args) -> int:
 
     def progress(n, total, r):
         if not args.json:
-            state = "failed" if r["error"] else f"{r['wall_s']:.1f} s"
+            state = (f"failed ({r['error'].splitlines()[-1]})" if r["error"]
+                     else f"{r['wall_s']:.1f} s")
             print(f"  run {n + 1}/{total} {r['knobs']}: {state}", file=sys.stderr, flush=True)
 
     result = run_study(args.case, varied, fixed, args.timeout, args.warmup, progress)

@@ -175,6 +175,7 @@ def run_tribo(k: dict) -> dict:
     import tempfile
     from pathlib import Path
 
+    from hybrid.results.folder import results_folder
     from hybrid.scenes import library
     from hybrid.scenes.report import write_results
     from hybrid.scenes.runner import SceneRun
@@ -183,7 +184,8 @@ def run_tribo(k: dict) -> dict:
     scene = library.load(None, overrides)
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="cost-tribo-") as tmp:
-        runner = SceneRun(scene, Path(tmp) / "run", progress=False, overrides=overrides)
+        runner = SceneRun(scene, results_folder(Path(tmp) / "run"), progress=False,
+                          overrides=overrides)
         records = runner.execute()
         summary = write_results(runner, records, time.perf_counter() - t0)
     spec = next(iter(summary["spectra"].values()))
