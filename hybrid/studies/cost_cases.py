@@ -23,14 +23,18 @@ Cases:
 - ``tribo-reduced``: the default scene of ``hybrid run`` (the embedded ``tribo-reduced``),
   knobs ``d`` (every body's automaton size, m; the lattice line's expected length follows)
   and ``dt_factor`` (``scene.dt_factor``), plus ``duration`` (s) to shorten a run (the pore
-  period needs two periods of record). Figures: the lattice line V/d (frequency against
+  period needs two periods of record). The scene's layers (12 nm steel, 15 nm coating) meet
+  only for d dividing 3 nm: 2.5 nm is refused by the scene's validation (no bond across
+  the interface), and 1.5 nm is 8 times the automata at half the step. Figures: the lattice line V/d (frequency against
   V/d, an analytic value; amplitude against the finest run), the pore line V/P (frequency
   against V/P; amplitude against the finest run) and the pore-period estimate (against the
   pores' period P = 30 nm of the geometry, and against the finest run).
 - ``overlap-wave``: a P (or S) packet crossing the coupling overlap of a long bar
   (hybrid.coupling.waves.wave_transmission): the reflected energy fraction (exact coupling:
   0) and the absorbed fraction. Knobs ``overlap_rows``, ``dt_factor``, ``d`` (m),
-  ``wavelength`` (in overlap element sizes), ``wave`` (p, s), ``direction``. Substeps are
+  ``wavelength`` (in overlap element sizes), ``wave`` (p, s), ``direction``, ``model``
+  (hybrid; fem: the same bar all continuum, its zone meshed like the overlap, for the
+  mesh's own reflection, so hybrid against a single discretisation). Substeps are
   not a knob: the coupled step takes one automata step per continuum step
   (hybrid.coupling.model), so there is nothing to vary.
 """
@@ -214,7 +218,7 @@ def run_overlap(k: dict) -> dict:
     from hybrid.coupling.waves import wave_transmission
 
     r = wave_transmission(k["wave"], k["direction"], f"{k['wavelength']:g}h", d=k["d"],
-                          overlap_rows=k["overlap_rows"], dt_factor=k["dt_factor"])
+                          overlap_rows=k["overlap_rows"], dt_factor=k["dt_factor"], model=k["model"])
     figures = {key: r[key] for key in ("transmitted_energy_fraction", "far_end_absorbed_fraction",
                                        "model_energy_change", "max_tie_residual", "steps", "dt",
                                        "automata", "tied_automata", "cells")}
@@ -266,7 +270,9 @@ CASES = {
          "d": Knob(_positive(), 1e-3, FINER_SMALLER, "automaton size (m)"),
          "wavelength": Knob(_positive(), 10.0, help="packet wavelength in overlap element sizes"),
          "wave": Knob(_choice("p", "s"), "p"),
-         "direction": Knob(_choice("mca-to-fem", "fem-to-mca"), "mca-to-fem")},
+         "direction": Knob(_choice("mca-to-fem", "fem-to-mca"), "mca-to-fem"),
+         "model": Knob(_choice("hybrid", "fem"), "hybrid",
+                       help="hybrid, or fem: the same bar all continuum (the mesh's own reflection)")},
         run_overlap, "analytic", "reflected",
         "a packet through the coupling overlap: reflected energy (exact coupling: 0)"),
 }
