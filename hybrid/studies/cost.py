@@ -249,7 +249,8 @@ def format_table(result: dict) -> str:
 
 
 def plot_pareto(path, result: dict):
-    """One panel per error key: |error| against wall time (log-log), the Pareto front."""
+    """One panel per error key: |error| against wall time (log-log), one series per value of
+    the other varied knobs along the last one, the Pareto front in grey."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
     from matplotlib.ticker import FuncFormatter, NullFormatter
@@ -270,13 +271,21 @@ def plot_pareto(path, result: dict):
         pts = [(r["wall_s"], abs(r["errors"][key]), r) for r in runs
                if r["errors"].get(key) not in (None, 0)]
         if pts:
-            ax.loglog([p[0] for p in pts], [p[1] for p in pts], "o")
+            groups = {}          # one series per value of the other knobs, along the last
+            for p in pts:
+                groups.setdefault(tuple(_fmt_knob(p[2]["knobs"][k]) for k in varied[:-1]), []).append(p)
+            for g, members in groups.items():
+                ax.loglog([p[0] for p in members], [p[1] for p in members], "o:", lw=0.8,
+                          label=",".join(g) or None)
+            if len(groups) > 1:
+                ax.legend(fontsize=6, title=",".join(varied[:-1]), title_fontsize=6)
             for w, e, r in pts:
                 ax.annotate(",".join(_fmt_knob(r["knobs"][k]) for k in varied), (w, e),
                             fontsize=6, xytext=(3, 3), textcoords="offset points")
             front = [pts_i for pts_i in pts if runs.index(pts_i[2]) in pareto(runs, key)]
             front.sort(key=lambda p: p[0])
-            ax.loglog([p[0] for p in front], [p[1] for p in front], "-", color="C1", lw=1)
+            ax.loglog([p[0] for p in front], [p[1] for p in front], "-", color="k", lw=1.2,
+                      alpha=0.5)
         ref = {r.get("errors_reference", {}).get(key) for r in runs} - {None}
         ax.set_title(f"{key}{' (vs finest)' if 'finest' in ref else ''}", fontsize=8)
         ax.xaxis.set_minor_formatter(NullFormatter())
