@@ -224,8 +224,8 @@ def format_table(result: dict) -> str:
         for k in r["errors"]:
             if k not in err_keys:
                 err_keys.append(k)
-    head = keys + [f"{k}{' (vs finest)' if any(r.get('errors_reference', {}).get(k) == 'finest' for r in runs) else ''}"
-                   for k in err_keys] + ["wall s", "peak MB", "note"]
+    cols = _columns(result)
+    head = keys + err_keys + [c[1] for c in cols] + ["wall s", "peak MB", "note"]
     rows = []
     for i, r in enumerate(runs):
         note = []
@@ -237,6 +237,7 @@ def format_table(result: dict) -> str:
             note.append("FAILED: " + r["error"].splitlines()[-1][:80])
         rows.append([_fmt_knob(r["knobs"][k]) if k in r["knobs"] else "" for k in keys]
                     + [_fmt_err(r["errors"].get(k)) for k in err_keys]
+                    + [_fmt_fig(r["figures"].get(c[0]), c[2]) for c in cols]
                     + [f"{r['wall_s']:.1f}", f"{r['peak_rss_bytes'] / 2**20:.0f}", ", ".join(note)])
     widths = [max(len(h), *(len(row[j]) for row in rows)) for j, h in enumerate(head)]
     lines = [f"== cost {result['case']}: {result['description']}",
@@ -245,6 +246,44 @@ def format_table(result: dict) -> str:
     lines += ["  ".join(c.ljust(w) for c, w in zip(row, widths)) for row in rows]
     lines.append(f"wall {result['wall_s']:.1f} s (runs one after another; errors relative, "
                  f"signed; headline {result['headline']})")
+    return "\n".join(lines)
+
+
+def _columns(result):
+    from hybrid.studies.cost_cases import CASES
+    case = CASES.get(result["case"])
+    return case.columns if case else ()
+
+
+def _fmt_fig(v, scale):
+    if v is None:
+        return "—"
+    return f"{v * scale:.4g}" if isinstance(v, float) else str(v)
+
+
+def format_markdown(result: dict) -> str:
+    """The table as Markdown (the README's): varied knobs, errors in %, wall s, peak MB."""
+    runs = result["runs"]
+    keys = list(result["varied"])
+    err_keys = []
+    for r in runs:
+        err_keys += [k for k in r["errors"] if k not in err_keys]
+    finest = {k for r in runs for k, v in r.get("errors_reference", {}).items() if v == "finest"}
+    head = keys + [k.replace("_", " ") + (" (vs finest)" if k in finest and "finest" not in k else "")
+                   for k in err_keys]
+    cols = _columns(result)
+    head += [c[1] for c in cols] + ["wall (s)", "peak RSS (MB)"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r in runs:
+        errs = ["—" if r["errors"].get(k) is None else f"{100 * r['errors'][k]:+.2f} %".replace("-", "−")
+                for k in err_keys]
+        if r.get("finest"):
+            errs = [e if k not in finest else "reference: finest" for e, k in zip(errs, err_keys)]
+        if r["error"]:
+            errs = ["failed"] * len(err_keys)
+        lines.append("| " + " | ".join([_fmt_knob(r["knobs"][k]) for k in keys] + errs
+                                       + [_fmt_fig(r["figures"].get(c[0]), c[2]) for c in cols]
+                                       + [f"{r['wall_s']:.1f}", f"{r['peak_rss_bytes'] / 2**20:.0f}"]) + " |")
     return "\n".join(lines)
 
 
@@ -327,6 +366,7 @@ def register(sub) -> None:
     p.add_argument("--timeout", type=float, default=None, metavar="S",
                    help="kill a run after S seconds (it is reported as failed)")
     p.add_argument("--json", action="store_true", help="print the summary JSON")
+    p.add_argument("--markdown", action="store_true", help="print the table as Markdown")
     p.add_argument("--output", metavar="DIR", help="write cost.json, cost.txt and cost.png here "
                    "(a fresh numbered folder if DIR exists)")
     p.set_defaults(func=run)
@@ -354,7 +394,7 @@ def run(args) -> int:
         json.dump(result, sys.stdout, indent=1)
         sys.stdout.write("\n")
     else:
-        print(format_table(result))
+        print(format_markdown(result) if args.markdown else format_table(result))
         for f in result.get("files", []):
             print(f"  {f}")
     return 1 if any(r["error"] for r in result["runs"]) else 0

@@ -71,6 +71,7 @@ class Case:
     headline: str               # the error key of the Pareto summary
     description: str = ""
     finest_errors: dict = field(default_factory=dict)   # error key -> (figure key, relative?)
+    columns: tuple = ()         # (figure key, header, scale): figures shown in the tables
 
 
 def _choice(*allowed):
@@ -242,7 +243,8 @@ CASES = {
          "packing": Knob(_choice("sc", "fcc"), "sc", help="sc or fcc"),
          "rotation": Knob(_choice(*ROTATIONS), "explicit", help="rotation mode of the automata")},
         run_cantilever, "analytic", "max_abs",
-        "steel cantilever 1 x 0.1 x 0.1 m: first bending, torsion, longitudinal vs formulas"),
+        "steel cantilever 1 x 0.1 x 0.1 m: first bending, torsion, longitudinal vs formulas",
+        columns=(("dofs", "dofs", 1),)),
     "lamb": Case(
         "lamb",
         {"d": Knob(_positive(), 3e-3, FINER_SMALLER, "automaton size / element edge (m)"),
@@ -252,7 +254,8 @@ CASES = {
          "size": Knob(_positive(), 0.09, help="edge of the quarter cube (m)"),
          "model": Knob(_choice("mca", "fem"), "mca")},
         run_lamb, "analytic", "surface_rms",
-        "Lamb's problem, steel quarter cube: front speeds and surface displacement vs closed form"),
+        "Lamb's problem, steel quarter cube: front speeds and surface displacement vs closed form",
+        columns=(("steps", "steps", 1),)),
     "tribo-reduced": Case(
         "tribo-reduced",
         {"d": Knob(_positive(), 3e-9, FINER_SMALLER, "every body's automaton size (m)"),
@@ -262,7 +265,8 @@ CASES = {
         "the default scene of `hybrid run`: friction lines V/d, V/P and the pore period",
         finest_errors={"lattice_amplitude_vs_finest": ("lattice_amplitude_N", True),
                        "pore_amplitude_vs_finest": ("pore_amplitude_N", True),
-                       "pore_period_vs_finest": ("pore_period_m", True)}),
+                       "pore_period_vs_finest": ("pore_period_m", True)},
+        columns=(("pore_period_m", "pore period (nm)", 1e9), ("steps", "steps", 1))),
     "overlap-wave": Case(
         "overlap-wave",
         {"overlap_rows": Knob(_positive(int), 3, FINER_LARGER, "automaton rows of the overlap"),
@@ -274,7 +278,8 @@ CASES = {
          "model": Knob(_choice("hybrid", "fem"), "hybrid",
                        help="hybrid, or fem: the same bar all continuum (the mesh's own reflection)")},
         run_overlap, "analytic", "reflected",
-        "a packet through the coupling overlap: reflected energy (exact coupling: 0)"),
+        "a packet through the coupling overlap: reflected energy (exact coupling: 0)",
+        columns=(("steps", "steps", 1), ("cells", "cells", 1))),
 }
 
 
