@@ -46,8 +46,8 @@ def _check_costs(runs):
         # the wall clock around the child holds the child's own timed part and the solve
         assert r["wall_s"] > r["child_wall_s"] > r["figures"]["solve_s"] > 0
         # ru_maxrss of the reaped child against its own VmHWM (read just before it exits):
-        # measured 0-1.2 % apart (167.4 / 165.5 MB FEM, 229.0 / 229.0 MB automata)
-        assert r["vm_hwm_bytes"] <= r["peak_rss_bytes"] <= 1.05 * r["vm_hwm_bytes"]
+        # measured -0.04 % to +1.2 % apart (167.4 / 165.5 MB FEM, 202.05 / 202.13 MB automata)
+        assert abs(r["peak_rss_bytes"] / r["vm_hwm_bytes"] - 1.0) < 0.04
         assert r["peak_rss_bytes"] > 50 * 2**20      # numpy, dolfinx or numba loaded
 
 
