@@ -17,9 +17,13 @@ hybrid.studies.cost_cases.
 
 Schema ``hybrid.study.cost/1``: ``{schema, case, description, reference, headline,
 varied: {key: [values]}, fixed: {key: value}, runs: [{knobs, errors: {key: value|null},
-errors_reference: {key: "analytic"|"finest"}, figures, wall_s, child_wall_s,
-peak_rss_bytes, vm_hwm_bytes, finest, returncode, error}], pareto: [run indices],
-wall_s, files}``.
+errors_reference: {key: "analytic"|"finest"}, figures, wall_s, wall_s_repeats,
+child_wall_s, peak_rss_bytes, vm_hwm_bytes, finest, returncode, error}], finest_run,
+pareto: [run indices], warmup, wall_s, files}``.
+
+Wall times: the first run that needs a kernel variant compiles it (numba's cache, FFCx's
+forms; e.g. the threaded kernels above a size): ``--warmup`` runs the first point once
+uncounted, ``--repeat N`` keeps the fastest of N runs of each point.
 """
 from __future__ import annotations
 
@@ -177,8 +181,10 @@ def pareto(runs, key: str) -> list[int]:
 
 
 def run_study(case_name: str, varied: dict, fixed=None, timeout=None, warmup=False,
-              progress=None) -> dict:
-    """All runs of the grid, errors and the Pareto front of the headline error."""
+              progress=None, repeat: int = 1) -> dict:
+    """All runs of the grid, errors and the Pareto front of the headline error. With
+    ``repeat`` > 1 each point runs that many times: the fastest run's figures and wall time
+    are kept (``wall_s_repeats`` lists all), the peak memory is the largest."""
     from hybrid.studies.cost_cases import CASES
     case = CASES[case_name]
     fixed = fixed or {}
@@ -190,7 +196,11 @@ def run_study(case_name: str, varied: dict, fixed=None, timeout=None, warmup=Fal
         warm = {"knobs": knob_sets[0], "wall_s": warm["wall_s"], "error": warm["error"]}
     runs = []
     for n, knobs in enumerate(knob_sets):
-        r = run_child(case_name, knobs, timeout)
+        tries = [run_child(case_name, knobs, timeout) for _ in range(max(1, int(repeat)))]
+        good = [t for t in tries if not t["error"]]
+        r = dict(min(good, key=lambda t: t["wall_s"]) if good else tries[0])
+        r["wall_s_repeats"] = [t["wall_s"] for t in tries]
+        r["peak_rss_bytes"] = max(t["peak_rss_bytes"] for t in tries)
         r = {"knobs": knobs, **r}
         runs.append(r)
         if progress:
@@ -363,6 +373,8 @@ def register(sub) -> None:
                    help="a knob held at V instead of its default (repeatable)")
     p.add_argument("--warmup", action="store_true",
                    help="run the first grid point once before the grid (compile caches), not counted")
+    p.add_argument("--repeat", type=int, default=1, metavar="N",
+                   help="run each point N times; the fastest wall time is kept (all are listed)")
     p.add_argument("--timeout", type=float, default=None, metavar="S",
                    help="kill a run after S seconds (it is reported as failed)")
     p.add_argument("--json", action="store_true", help="print the summary JSON")
@@ -387,7 +399,9 @@ def run(args) -> int:
                      else f"{r['wall_s']:.1f} s")
             print(f"  run {n + 1}/{total} {r['knobs']}: {state}", file=sys.stderr, flush=True)
 
-    result = run_study(args.case, varied, fixed, args.timeout, args.warmup, progress)
+    if args.repeat < 1:
+        raise InputError(f"--repeat: at least 1, got {args.repeat}")
+    result = run_study(args.case, varied, fixed, args.timeout, args.warmup, progress, args.repeat)
     if args.output:
         result["files"] = write_outputs(args.output, result)
     if args.json:

@@ -153,7 +153,7 @@ def run_lamb(k: dict) -> dict:
                "analytic_speeds": result["analytic_speeds"],
                "steps": result["steps"], "dt_s": result["dt_s"],
                "automata": result.get("automata"), "cells": result.get("cells"),
-               "solve_s": result["wall_s"]["total"]}
+               "notes": result["arrivals"]["notes"], "solve_s": result["wall_s"]["total"]}
     return {"figures": figures, "errors": errors}
 
 

@@ -147,3 +147,12 @@ def test_errors_against_the_finest_run_are_flagged():
 def test_pareto_front():
     runs = [{"wall_s": w, "errors": {"e": e}} for w, e in [(1, 0.5), (2, 0.6), (3, 0.1), (4, 0.1), (5, None)]]
     assert pareto(runs, "e") == [0, 2]
+
+
+def test_repeat_keeps_the_fastest_run():
+    from hybrid.studies.cost import run_study
+    r = run_study("cantilever", {"h": [0.1]}, {"degree": 1}, repeat=2)
+    (run,) = r["runs"]
+    assert len(run["wall_s_repeats"]) == 2 and run["wall_s"] == min(run["wall_s_repeats"])
+    # deterministic: the same error as the P1 row of the h sweep (measured +50.04 % bending)
+    assert run["errors"]["bending"] == pytest.approx(0.5004, rel=1e-3)
