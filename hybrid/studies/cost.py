@@ -302,7 +302,7 @@ def plot_pareto(path, result: dict):
     the other varied knobs along the last one, the Pareto front in grey."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
-    from matplotlib.ticker import FuncFormatter, NullFormatter
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
     from hybrid.results.folder import atomic_write
     runs = result["runs"]
@@ -336,7 +336,9 @@ def plot_pareto(path, result: dict):
             ax.loglog([p[0] for p in front], [p[1] for p in front], "-", color="k", lw=1.2,
                       alpha=0.5)
         ref = {r.get("errors_reference", {}).get(key) for r in runs} - {None}
-        ax.set_title(f"{key}{' (vs finest)' if 'finest' in ref else ''}", fontsize=8)
+        tag = " (vs finest)" if "finest" in ref and "finest" not in key else ""
+        ax.set_title(f"{key}{tag}", fontsize=8)
+        ax.xaxis.set_major_locator(LogLocator(base=10, subs=(1.0, 2.0, 5.0)))
         ax.xaxis.set_minor_formatter(NullFormatter())
         ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
         ax.set_xlabel("wall time (s)")
