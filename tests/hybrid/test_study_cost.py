@@ -156,3 +156,29 @@ def test_repeat_keeps_the_fastest_run():
     assert len(run["wall_s_repeats"]) == 2 and run["wall_s"] == min(run["wall_s_repeats"])
     # deterministic: the same error as the P1 row of the h sweep (measured +50.04 % bending)
     assert run["errors"]["bending"] == pytest.approx(0.5004, rel=1e-3)
+
+
+# ---------------------------------------------------------------- slow: the other cases
+@pytest.mark.slow
+def test_lamb_error_falls_with_d():
+    from hybrid.studies.cost import run_study
+    r = run_study("lamb", {"d": [0.0045, 0.0025]})
+    coarse, fine = (run["errors"] for run in r["runs"])
+    # measured (SC explicit, 0.09 m cube, dt factor 0.5): surface RMS 0.0734 -> 0.0562,
+    # Rayleigh -1.90 % -> -1.38 %, P -1.88 % -> +0.69 %; deterministic, 1e-3 relative
+    assert coarse["surface_rms"] == pytest.approx(0.07339, rel=1e-3)
+    assert fine["surface_rms"] == pytest.approx(0.05618, rel=1e-3)
+    assert abs(fine["rayleigh"]) < abs(coarse["rayleigh"])
+    assert abs(fine["p"]) < abs(coarse["p"])
+    assert coarse["s"] is None        # the S lobe is cut by the clean record at d = 4.5 mm
+    assert "S arrival" in r["runs"][0]["figures"]["notes"]["s"]
+
+
+@pytest.mark.slow
+def test_overlap_reflection_and_the_all_continuum_bar():
+    from hybrid.studies.cost import run_study
+    r = run_study("overlap-wave", {"model": ["hybrid", "fem"]}, {"wavelength": 6.0})
+    hybrid, fem = (run["errors"]["reflected"] for run in r["runs"])
+    # measured (P, lambda = 6 h, d = 1 mm, 3 rows): hybrid 2.86 %, all-continuum 27.8 %
+    assert hybrid == pytest.approx(0.02858, rel=1e-2)
+    assert fem == pytest.approx(0.2777, rel=1e-2)
