@@ -182,3 +182,12 @@ def test_overlap_reflection_and_the_all_continuum_bar():
     # measured (P, lambda = 6 h, d = 1 mm, 3 rows): hybrid 2.86 %, all-continuum 27.8 %
     assert hybrid == pytest.approx(0.02858, rel=1e-2)
     assert fem == pytest.approx(0.2777, rel=1e-2)
+
+
+def test_a_run_past_the_timeout_is_killed_and_reported():
+    from hybrid.studies.cost import format_table, run_study
+    r = run_study("cantilever", {"h": [0.1]}, timeout=0.3)
+    (run,) = r["runs"]
+    assert run["returncode"] == -9 and run["error"].startswith("exit -9")
+    assert run["errors"] == {} and 0.3 <= run["wall_s"] < 5.0
+    assert "FAILED" in format_table(r)
