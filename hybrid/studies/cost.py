@@ -136,7 +136,8 @@ def run_child(case_name: str, knobs: dict, timeout: float | None = None) -> dict
 
 
 def finest_index(case, runs) -> int | None:
-    """The run finest in every ordered knob (None if the grid has no such run)."""
+    """The run finest in every ordered knob (None if the grid has no such run, or if several
+    runs are finest in every ordered knob and differ in an unordered one)."""
     ordered = [k for k, kn in case.knobs.items() if kn.finer]
     best = None
     for i, r in enumerate(runs):
@@ -153,7 +154,9 @@ def finest_index(case, runs) -> int | None:
     b = runs[best]["knobs"]
     ok = all(all(case.knobs[k].finer * (b[k] - r["knobs"][k]) >= 0 for k in ordered)
              for r in runs if not r["error"])
-    return best if ok else None
+    # a tie in every ordered knob between runs that differ elsewhere: no single finest
+    ties = [r for r in runs if not r["error"] and all(r["knobs"][k] == b[k] for k in ordered)]
+    return best if ok and len(ties) == 1 else None
 
 
 def add_finest_errors(case, runs) -> int | None:

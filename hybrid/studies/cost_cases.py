@@ -22,8 +22,9 @@ Cases:
   ``dt_factor``, ``size`` (edge of the cube, m), ``model`` (mca, fem).
 - ``tribo-reduced``: the default scene of ``hybrid run`` (the embedded ``tribo-reduced``),
   knobs ``d`` (every body's automaton size, m; the lattice line's expected length follows)
-  and ``dt_factor`` (``scene.dt_factor``), plus ``duration`` (s) to shorten a run (the pore
-  period needs two periods of record). The scene's layers (12 nm steel, 15 nm coating) meet
+  and ``dt_factor`` (``scene.dt_factor``), plus ``duration`` (s; longer is finer: the
+  spectrum's bin is 1/record; the pore period needs two periods of record, and the tip
+  reaches the sample's end after about 20 ns). The scene's layers (12 nm steel, 15 nm coating) meet
   only for d dividing 3 nm: 2.5 nm is refused by the scene's validation (no bond across
   the interface), and 1.5 nm is 8 times the automata at half the step. Figures: the lattice line V/d (frequency against
   V/d, an analytic value; amplitude against the finest run), the pore line V/P (frequency
@@ -260,7 +261,8 @@ CASES = {
         "tribo-reduced",
         {"d": Knob(_positive(), 3e-9, FINER_SMALLER, "every body's automaton size (m)"),
          "dt_factor": Knob(_positive(), 0.5, FINER_SMALLER, "scene.dt_factor"),
-         "duration": Knob(_positive(), 18e-9, help="scene.duration (s)")},
+         "duration": Knob(_positive(), 18e-9, FINER_LARGER,
+                          "scene.duration (s): a longer record, a finer spectrum bin")},
         run_tribo, "finest", "pore_period_vs_geometry",
         "the default scene of `hybrid run`: friction lines V/d, V/P and the pore period",
         finest_errors={"lattice_amplitude_vs_finest": ("lattice_amplitude_N", True),

@@ -142,6 +142,13 @@ def test_errors_against_the_finest_run_are_flagged():
     part = [runs[1], runs[2]]
     assert add_finest_errors(case, part) is None
     assert part[0]["errors"]["pore_period_vs_finest"] is None
+    # finest in every ordered knob but two of them, differing in an unordered one: none
+    case_c = CASES["cantilever"]
+    pair = [_run({**{k: kn.default for k, kn in case_c.knobs.items()}, "packing": p}, {}, 1.0)
+            for p in ("sc", "fcc")]
+    from hybrid.studies.cost import finest_index
+    assert finest_index(case_c, pair) is None
+    assert finest_index(case_c, pair[:1]) == 0
 
 
 def test_pareto_front():
