@@ -224,7 +224,7 @@ def run_overlap(k: dict) -> dict:
     figures = {key: r[key] for key in ("transmitted_energy_fraction", "far_end_absorbed_fraction",
                                        "model_energy_change", "max_tie_residual", "steps", "dt",
                                        "automata", "tied_automata", "cells")}
-    figures["solve_s"] = r["wall_s"]
+    figures["solve_s"], figures["build_s"] = r["wall_s"], r["wall_build_s"]
     errors = {"reflected": r["reflected_energy_fraction"], "absorbed": r["absorbed_energy_fraction"]}
     return {"figures": figures, "errors": errors}
 
