@@ -47,9 +47,9 @@ FCC/HCP explicit 1.67–1.85 (dt 0.74–0.78), none 2.04–2.17 (dt 0.68–0.70)
 rotation 2.6–3.8 (dt 0.51–0.62). Most of the FCC/HCP looseness is Gershgorin's own (the
 exact row sums of the dense operator with the best diagonal scaling are 1.44–1.55 there).
 
-Cost (hybrid bench mca, FCC explicit, 2 threads): a full pass 1.2 step-times at 10⁵
-automata and 1.4 at 10⁶; an incremental re-derivation (bonds broken, contact list rebuilt:
-only the rows that can differ, _incremental_rows) 0.2–0.5. The row pass without averaged
+Cost (hybrid bench mca, FCC explicit, 2 threads): a full pass 1.5–1.9 step-times at 10⁵
+automata and 1.5 at 10⁶; an incremental re-derivation (bonds broken, contact list rebuilt:
+only the rows that can differ, _incremental_rows) 0.14–0.2. The row pass without averaged
 rotation is closed-form (kernels/stable_rows.py); averaged rotation keeps the slot-based
 pass below (two-hop blocks, ~14 step-times at 10⁵).
 """
