@@ -4,8 +4,11 @@ Every combination of the ``--vary`` values (the full grid; knobs not varied keep
 defaults, ``--fix KEY=V`` sets one) is run in its own child process
 (``python -m hybrid.studies.cost_cases``), so that the wall time and the peak memory are the
 run's own: wall clock around the child (interpreter start, imports and the run), peak
-resident memory from the child's resource usage (``os.wait4``, ru_maxrss) and, as a check,
-the child's own ``VmHWM``. Per run: the knob values, the errors against the analytic value,
+resident memory the child's own ``VmHWM`` (read just before it exits; a high-water mark of
+the exec'd process only), and, as a check, its resource usage from ``os.wait4``
+(``ru_maxrss_bytes``: Linux keeps the high-water mark across the exec, so it is at least
+the parent's resident set at the fork — 1.8 GB under a long pytest run — and is not the
+run's memory when the parent is larger). Per run: the knob values, the errors against the analytic value,
 or against the finest run of the grid (``reference: finest``, for figures without a
 formula: the finest run is the one finest in every ordered knob; its own errors are 0 by
 construction and it is flagged), wall time, peak memory.
@@ -18,7 +21,8 @@ hybrid.studies.cost_cases.
 Schema ``hybrid.study.cost/1``: ``{schema, case, description, reference, headline,
 varied: {key: [values]}, fixed: {key: value}, runs: [{knobs, errors: {key: value|null},
 errors_reference: {key: "analytic"|"finest"}, figures, wall_s, wall_s_repeats,
-child_wall_s, peak_rss_bytes, vm_hwm_bytes, finest, returncode, error}], finest_run,
+child_wall_s, peak_rss_bytes, vm_hwm_bytes, ru_maxrss_bytes, finest, returncode, error}],
+finest_run,
 pareto: [run indices], warmup, wall_s, files}``.
 
 Wall times: the first run that needs a kernel variant compiles it (numba's cache, FFCx's
@@ -93,8 +97,8 @@ def grid(case, varied: dict, fixed: dict) -> list[dict]:
 
 def run_child(case_name: str, knobs: dict, timeout: float | None = None) -> dict:
     """One run in a child process: its result plus wall_s (around the child), peak_rss_bytes
-    (the child's ru_maxrss via os.wait4), returncode and, on failure, the child's last
-    stderr lines."""
+    (the child's VmHWM; its ru_maxrss via os.wait4 when the child died before reporting),
+    ru_maxrss_bytes, returncode and, on failure, the child's last stderr lines."""
     cmd = [sys.executable, "-m", "hybrid.studies.cost_cases", case_name, json.dumps(knobs)]
     env = dict(os.environ)
     env.setdefault("PYTHONUNBUFFERED", "1")
@@ -124,7 +128,8 @@ def run_child(case_name: str, knobs: dict, timeout: float | None = None) -> dict
         stdout, stderr = out.read(), err.read()
     from hybrid.studies.cost_cases import MARKER
     res = {"returncode": proc.returncode, "wall_s": wall,
-           "peak_rss_bytes": int(usage.ru_maxrss) * 1024, "error": None}
+           "peak_rss_bytes": int(usage.ru_maxrss) * 1024,
+           "ru_maxrss_bytes": int(usage.ru_maxrss) * 1024, "error": None}
     line = next((ln for ln in reversed(stdout.splitlines()) if ln.startswith(MARKER)), None)
     if proc.returncode != 0 or line is None:
         tail = "\n".join(stderr.strip().splitlines()[-5:])
@@ -132,6 +137,7 @@ def run_child(case_name: str, knobs: dict, timeout: float | None = None) -> dict
                    error=f"exit {proc.returncode}: {tail}" if tail else f"exit {proc.returncode}")
         return res
     res.update(json.loads(line[len(MARKER):]))
+    res["peak_rss_bytes"] = res["vm_hwm_bytes"] or res["ru_maxrss_bytes"]
     return res
 
 

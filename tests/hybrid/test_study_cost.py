@@ -45,9 +45,12 @@ def _check_costs(runs):
         assert r["returncode"] == 0 and r["error"] is None
         # the wall clock around the child holds the child's own timed part and the solve
         assert r["wall_s"] > r["child_wall_s"] > r["figures"]["solve_s"] > 0
-        # ru_maxrss of the reaped child against its own VmHWM (read just before it exits):
-        # measured -0.04 % to +1.2 % apart (167.4 / 165.5 MB FEM, 202.05 / 202.13 MB automata)
-        assert abs(r["peak_rss_bytes"] / r["vm_hwm_bytes"] - 1.0) < 0.04
+        # the peak is the child's own VmHWM; ru_maxrss of the reaped child is at least that
+        # (-0.04 % to +1.2 % apart from a small parent: 167.4 / 165.5 MB FEM, 202.05 / 202.13
+        # MB automata), and at least the parent's resident set at the fork: 1.78 GB from a
+        # full pytest run, which is why it is not the peak
+        assert r["peak_rss_bytes"] >= r["vm_hwm_bytes"]            # the max over --repeat
+        assert r["ru_maxrss_bytes"] > 0.99 * r["vm_hwm_bytes"]
         assert r["peak_rss_bytes"] > 50 * 2**20      # numpy, dolfinx or numba loaded
 
 
@@ -198,3 +201,17 @@ def test_a_run_past_the_timeout_is_killed_and_reported():
     assert run["returncode"] == -9 and run["error"].startswith("exit -9")
     assert run["errors"] == {} and 0.3 <= run["wall_s"] < 5.0
     assert "FAILED" in format_table(r)
+
+
+def test_peak_memory_is_the_childs_own_not_the_parents():
+    """A parent holding 1 GiB (a long pytest run held 1.8 GB): the child's ru_maxrss from
+    wait4 carries the parent's resident set over the fork and exec; the peak reported is the
+    child's own VmHWM (a cantilever FEM run: ~170 MB)."""
+    import numpy as np
+    from hybrid.studies.cost import run_child
+    ballast = np.ones(2**27)                      # 1 GiB, touched
+    r = run_child("cantilever", {"model": "fem", "degree": 1, "h": 0.1})
+    assert r["error"] is None, r["error"]
+    assert r["ru_maxrss_bytes"] > 2**30 * 0.95
+    assert r["peak_rss_bytes"] == r["vm_hwm_bytes"] < 0.5 * 2**30
+    del ballast
