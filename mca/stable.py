@@ -769,7 +769,7 @@ class Workspace:
         self.ginv = np.zeros((n, 6))
         self.kappa = np.zeros(n)
         self.rows = np.zeros((n, 12))
-        self.marker = np.full((t, n), -1, np.int64)
+        self.marker = None               # (threads, n) slot markers: the slot pass only
         self.resize(width)
         self.L = np.zeros((t, 4, 3, 3))
         self.T = np.zeros((t, 2, 3, 3))
@@ -918,6 +918,8 @@ def stiffness_bound(system, ws: Workspace | None = None, eps: float = 1.0,
         return StableBound(lam=lam, weight=w, seconds=time.perf_counter() - t0, rows=ws.rows,
                            rows_recomputed=int(row_idx.shape[0])), ws
     rows_pass = _rows_kernel(shear, explicit, averaged, bending, cl is not None)
+    if ws.marker is None:               # 8·threads bytes per automaton, on first use
+        ws.marker = np.full((ws.threads, n), -1, np.int64)
     rows_pass(pos, system.nbr, system.nbr_pair, system.n_nbr, system.kind, system.ktab,
               system.shift, periodic, iface, hist, system.pair_i, ws.xi_bar, ws.coef_c, ws.w_sum,
               ws.ginv, ws.far_sum, ws.kappa, c_ptr, c_idx, c_pair, c_hist, system.mu_table, ws.marker,
