@@ -39,6 +39,10 @@ def add_arguments(p) -> None:
     p.add_argument("--width", type=float, default=3.0, help="impulse width (d)")
     p.add_argument("--duration", type=float, default=0.0,
                    help="simulated time (s; 0: the far-boundary echo time of the smallest block)")
+    p.add_argument("--repeat", type=int, default=5,
+                   help="timed runs of each variant (restored to the same start; the median)")
+    p.add_argument("--threads", type=int, default=0,
+                   help="numba threads of the automata in both variants (0 = all cores)")
     p.add_argument("--json", action="store_true")
 
 
@@ -71,15 +75,23 @@ def _set_velocities(system, centre, width):
     system.restore(st)
 
 
-def one(kind, size, zone, rows, h_overlap, h_far, width, duration, dt) -> dict:
+def one(kind, size, zone, rows, h_overlap, h_far, width, duration, dt, repeat=5,
+        threads=0) -> dict:
     """One variant in this process: build, impulse, ``duration`` seconds of steps of ``dt``
-    (0: the hybrid's own, 0.9 of its stable step); the probe's x velocity."""
+    (0: the hybrid's own, 0.9 of its stable step); the probe's x velocity.
+
+    The stepping is timed ``repeat`` times from the same restored state (median wall; the
+    split of the hybrid step over all runs); every run must give the same probe series."""
+    import numba
+
     from mca.system import Body, System
 
+    if threads:
+        numba.set_num_threads(int(threads))
     lay = _layout(size, zone, rows, h_overlap, h_far)
     centre = np.asarray(lay.zone, float).mean(axis=0)
     t0 = time.perf_counter()
-    out = {"kind": kind}
+    out = {"kind": kind, "threads": numba.get_num_threads()}
     if kind == "full":
         lo, hi = np.zeros(3) + 0.5 * D, np.full(3, size * D) - 0.5 * D
         s = System([Body("block", (lo, hi), _material(), "sc", D)], rotation="explicit")
@@ -109,17 +121,33 @@ def one(kind, size, zone, rows, h_overlap, h_far, width, duration, dt) -> dict:
     out["build_s"] = time.perf_counter() - t0
     args = (1,) if kind == "full" else ()
     step(*args)                                            # compile or load from the cache
+    owner = s if kind == "full" else model
+    start = owner.checkpoint()
     steps = int(np.ceil(duration / dt))
-    series = np.zeros(steps)
-    t1 = time.perf_counter()
-    for k in range(steps):
-        step(*args)
-        series[k] = s.half_step_velocities[probe, 0]
-    out["wall_s"] = time.perf_counter() - t1
+    walls, first = [], None
+    if kind == "hybrid":
+        for k in model.step.wall:
+            model.step.wall[k] = 0.0
+    for _ in range(max(1, int(repeat))):
+        owner.restore(start)
+        series = np.zeros(steps)
+        t1 = time.perf_counter()
+        for k in range(steps):
+            step(*args)
+            series[k] = s.half_step_velocities[probe, 0]
+        walls.append(time.perf_counter() - t1)
+        if first is None:
+            first = series
+        elif not np.array_equal(first, series):
+            raise RuntimeError(f"bench hybrid: the {kind} run of size {size} is not "
+                               "reproducible from its checkpoint")
+    out["wall_s"] = float(np.median(walls))
+    out["wall_runs_s"] = walls
     if kind == "hybrid":
         w = model.step.wall
         total = sum(w.values())
         out["split"] = {k: v / total for k, v in w.items()}
+        out["split_s_per_step"] = {k: v / (len(walls) * steps) for k, v in w.items()}
     out["series"] = series.tolist()
     out["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     return out
@@ -128,7 +156,7 @@ def one(kind, size, zone, rows, h_overlap, h_far, width, duration, dt) -> dict:
 def _child(kind, size, args, duration, dt) -> dict:
     cmd = [sys.executable, "-m", "hybrid.benchmarks.hybrid", kind, str(size), str(args.zone),
            str(args.rows), str(args.h_overlap), str(args.h_far), str(args.width),
-           repr(duration), repr(dt)]
+           repr(duration), repr(dt), str(args.repeat), str(args.threads)]
     res = subprocess.run(cmd, capture_output=True, text=True)
     if res.returncode:
         raise RuntimeError(f"bench hybrid: the {kind} run of size {size} failed:\n{res.stderr[-2000:]}")
@@ -160,6 +188,8 @@ def run(args) -> int:
                      "probe_error": float(np.sqrt(np.mean((a - b) ** 2) / np.mean(a ** 2))),
                      "peak_rss_full_mb": full["peak_rss_mb"], "peak_rss_hybrid_mb": hyb["peak_rss_mb"],
                      "coupling_share": hyb["split"]["coupling"], "hybrid_split": hyb["split"],
+                     "hybrid_split_s_per_step": hyb["split_s_per_step"],
+                     "wall_full_runs_s": full["wall_runs_s"], "wall_hybrid_runs_s": hyb["wall_runs_s"],
                      "build_full_s": full["build_s"], "build_hybrid_s": hyb["build_s"]})
         if not args.json:
             r = rows[-1]
@@ -168,8 +198,12 @@ def run(args) -> int:
                   f"wall {r['wall_full_s']:7.2f} s vs {r['wall_hybrid_s']:6.2f} s "
                   f"(x{r['speedup']:.1f})  probe error {r['probe_error']:.3%}  RSS "
                   f"{r['peak_rss_full_mb']:.0f} vs {r['peak_rss_hybrid_mb']:.0f} MB  "
-                  f"coupling {r['coupling_share']:.1%}", flush=True)
-    out = {"zone": args.zone, "overlap_rows": args.rows, "h_overlap_d": args.h_overlap,
+                  f"coupling {r['coupling_share']:.1%} (ms per step: " + ", ".join(
+                      f"{k} {1e3 * v:.2f}" for k, v in r["hybrid_split_s_per_step"].items())
+                  + ")", flush=True)
+    out = {"zone": args.zone, "overlap_rows": args.rows, "repeat": args.repeat,
+           "threads": full["threads"],
+           "h_overlap_d": args.h_overlap,
            "h_far_d": args.h_far, "impulse_width_d": args.width, "duration_s": duration,
            "rows": rows}
     if args.json:
@@ -178,6 +212,6 @@ def run(args) -> int:
 
 
 if __name__ == "__main__":
-    kind, size, zone, rows_, h_o, h_f, width, duration, dt = sys.argv[1:10]
+    kind, size, zone, rows_, h_o, h_f, width, duration, dt, repeat, threads = sys.argv[1:12]
     print(json.dumps(one(kind, int(size), int(zone), int(rows_), float(h_o), float(h_f),
-                         float(width), float(duration), float(dt))))
+                         float(width), float(duration), float(dt), int(repeat), int(threads))))
