@@ -309,6 +309,16 @@ class ExplicitSolver:
         """The weight as a UFL scalar for the weighted forms, or None."""
         return None if self.weight is None else self.weight.cell_function
 
+    def set_mass_damping(self, alpha: float) -> None:
+        """Change the mass-proportional damping ``alpha`` (1/s) of ``C = alpha M + beta K``
+        for the following steps (e.g. on while a preload settles, off for the measurement).
+        The stable step does not depend on it."""
+        alpha = float(alpha)
+        if not (alpha >= 0.0 and math.isfinite(alpha)):
+            raise InputError(f"rayleigh: alpha must be a finite value >= 0, got {alpha!r}")
+        self.alpha = alpha
+        self._dash_cache = None
+
     # ---------------------------------------------------------------- stable step
     def stable_dt(self, current_geometry: bool = False) -> float:
         """Critical step 2/omega_max of the assembled operators (s), reduced for beta damping.

@@ -9,6 +9,7 @@ hanging in a collective.
 from __future__ import annotations
 
 import difflib
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -82,8 +83,10 @@ def _world():
     return MPI.COMM_WORLD
 
 
-def _convert(comm, gmsh_or_none, groups, aliases, check_quality: bool, source: str) -> TaggedMesh:
-    """Collective: rank 0 holds the model (``gmsh_or_none``), all ranks get the TaggedMesh."""
+def _convert(comm, gmsh_or_none, groups, aliases, check_quality: bool, source: str,
+             scale: float = 1.0) -> TaggedMesh:
+    """Collective: rank 0 holds the model (``gmsh_or_none``), all ranks get the TaggedMesh;
+    its coordinates multiplied by ``scale`` (a model built in scaled units)."""
     from dolfinx.io import gmshio
 
     from fem.quality import check_mesh_quality, mesh_quality
@@ -91,6 +94,8 @@ def _convert(comm, gmsh_or_none, groups, aliases, check_quality: bool, source: s
     groups = comm.bcast(groups, root=0)
     model = gmsh_or_none.model if gmsh_or_none is not None else None
     msh, ct, ft = gmshio.model_to_mesh(model, comm, 0, gdim=3)
+    if scale != 1.0:
+        msh.geometry.x[:] *= scale
     names = {n: t for n, (d, t) in groups.items() if d in (2, 3)}
     dims = {n: d for n, (d, t) in groups.items() if d in (2, 3)}
     quality = check_mesh_quality(msh, source=source) if check_quality else mesh_quality(msh)
@@ -140,15 +145,65 @@ def build_mesh(shape: str, comm=None, msh_path: str | None = None, check_quality
         hint = f" (did you mean '{close[0]}'?)" if close else ""
         raise InputError(f"shape: unknown shape '{shape}'{hint}; known: {', '.join(builders.BUILDERS)}")
     aliases = builders.AXIAL_ALIASES if shape in ("cylinder", "cone") else builders.BOX_ALIASES
+    scale = length_scale(params)
+    if scale != 1.0:
+        params = _scaled(params, 1.0 / scale)
     with gmsh_session(shape) if comm.rank == 0 else _null() as g:
         def make():
             groups = builders.BUILDERS[shape](g, **params)
             if msh_path:
+                if scale != 1.0:
+                    export.scale_nodes(g, scale)
                 export.write(g, msh_path)
+                if scale != 1.0:
+                    export.scale_nodes(g, 1.0 / scale)
             return groups
 
         groups = _on_root(comm, make)
-        return _convert(comm, g, groups, aliases, check_quality, f"shape {shape}")
+        return _convert(comm, g, groups, aliases, check_quality, f"shape {shape}", scale)
+
+
+#: below this largest length (m) a shape is built in scaled units: OpenCASCADE's fixed
+#: confusion tolerance (1e-7 model units) makes boolean operations fail at the nanometre
+#: scale (a 22 nm box with a cavity touching five faces: "OpenCASCADE exception")
+SCALE_BELOW = 1e-3
+
+
+def length_scale(params: dict) -> float:
+    """1, or the power of ten that brings the largest length among the builder's
+    ``params`` (every number but a flag is a length in m) into [1, 10)."""
+    values = [abs(v) for v in _numbers(params.values())]
+    top = max(values, default=0.0)
+    if not (0.0 < top < SCALE_BELOW) or not math.isfinite(top):
+        return 1.0
+    return 10.0 ** math.floor(math.log10(top))
+
+
+def _numbers(values):
+    for v in values:
+        if isinstance(v, bool) or v is None or isinstance(v, str):
+            continue
+        if isinstance(v, (int, float)):
+            yield float(v)
+        else:
+            try:
+                yield from _numbers(list(v))
+            except TypeError:
+                continue
+
+
+def _scaled(value, factor):
+    if isinstance(value, dict):
+        return {k: _scaled(v, factor) for k, v in value.items()}
+    if isinstance(value, bool) or value is None or isinstance(value, str):
+        return value
+    if isinstance(value, (int, float)):
+        return float(value) * factor
+    try:
+        return type(value)(_scaled(v, factor) for v in value) if isinstance(value, (list, tuple)) \
+            else [_scaled(v, factor) for v in value]
+    except TypeError:
+        return value
 
 
 def read_msh(path: str, comm=None, check_quality: bool = True) -> TaggedMesh:

@@ -87,6 +87,7 @@ class SlidingResult:
     contact: dict
     physics: dict
     wall_s: float
+    substrate: dict = None       # the substrate's model and sizes
 
     series: np.ndarray = None    # (steps, 5) [t, F_t, F_n, drive R_x, interface x] per step
 
@@ -149,8 +150,18 @@ def run_sliding(friction: float, material: Material, normal_stress: float = 20e6
                 dt_factor: float = 0.5, rotation: str = "explicit", periods: int = 3,
                 run_in: float = 1.0, slider_ratio: float = SLIDER_RATIO,
                 preload_steps: int = 1500, viscous_ratio: float = 0.1,
-                parallel: bool = False) -> SlidingResult:
-    """Steady sliding of a block on a flat body (see the module docstring)."""
+                parallel: bool = False, substrate: str = "mca", depth: int | None = None,
+                zone_depth: int = 3, overlap_rows: int = 4,
+                h_far: float = 2.0) -> SlidingResult:
+    """Steady sliding of a block on a flat body (see the module docstring).
+
+    ``substrate``: ``"mca"`` — automata only, a substrate of ``substrate_height`` 3 d, or of
+    ``depth`` automaton rows when given; ``"hybrid"`` — a substrate of ``depth`` rows
+    (default 12) that is discrete only in its top ``zone_depth`` rows and an overlap of
+    ``overlap_rows`` below them, continuum (elements graded from d to ``h_far`` d) beneath
+    (``hybrid.coupling.sliding``). The two ``depth`` variants have the same lattice where
+    both have automata, so their ratios compare the far field's model alone.
+    """
     if friction < 0:
         raise InputError(f"--friction: μ must be >= 0, got {friction}")
     if not normal_stress > 0:
@@ -163,36 +174,52 @@ def run_sliding(friction: float, material: Material, normal_stress: float = 20e6
     pk = get_packing(packing)
     mat = replace(material, friction=float(friction))
 
-    def build(m):
-        return sliding_scene(m, pk.name, d, slider_ratio, rotation=rotation, parallel=parallel,
-                             travel=1.5 * (run_in + periods + 1.0))
+    if substrate not in ("mca", "hybrid"):
+        raise InputError(f"--substrate: expected 'mca' or 'hybrid', got {substrate!r}")
+    travel = 1.5 * (run_in + periods + 1.0)
 
-    system, sl, top, bottom, base, area = build(mat)
+    def build(m, eta_ratio=0.0):
+        if substrate == "mca" and depth is None:
+            return MCARig(*sliding_scene(m, pk.name, d, slider_ratio, rotation=rotation,
+                                         parallel=parallel, travel=travel))
+        from hybrid.coupling.sliding import deep_substrate_rig
+
+        return deep_substrate_rig(m, pk.name, d, slider_ratio, rotation=rotation,
+                                  parallel=parallel, travel=travel, hybrid=substrate == "hybrid",
+                                  depth=12 if depth is None else int(depth),
+                                  zone_depth=zone_depth, overlap_rows=overlap_rows,
+                                  h_far=h_far, viscosity_over_modulus=eta_ratio)
+
+    rig = build(mat)
+    system = rig.system
     if mat.eta_n == 0 and mat.eta_t == 0 and viscous_ratio > 0:
         omega_max = 2.0 / system.stable_dt()
         eta = 2.0 * viscous_ratio * (mat.K + 4.0 * mat.G / 3.0) / omega_max
         mat = replace(mat, eta_n=eta, eta_t=eta)
-        system, sl, top, bottom, base, area = build(mat)
-    system.set_dt(dt_factor * system.stable_dt())
-    dt = system.dt
+        rig = build(mat, eta / (mat.K + 4.0 * mat.G / 3.0))
+        system = rig.system
+    sl, top, bottom, base, area = rig.slider_mask, rig.top, rig.bottom, rig.base, rig.area
+    rig.set_dt(dt_factor * rig.stable_dt())
+    dt = rig.dt
     slider = np.flatnonzero(sl)
-    system.prescribe_velocity(base, (0.0, 0.0, 0.0))
+    if len(base):
+        system.prescribe_velocity(base, (0.0, 0.0, 0.0))
     system.prescribe_velocity(top, (0.0, 0.0, 0.0), components=(0, 1))
     f_n = system.apply_pressure(top, normal_stress, "+z", area=area)
-    system.set_damping(0.7, compiled=True)          # preload, relaxed at rest
-    system.advance(preload_steps)
-    system.set_damping(0.0, compiled=True)
-    system.stop()
+    rig.set_preload_damping(True)                   # preload, relaxed at rest
+    rig.advance(preload_steps)
+    rig.set_preload_damping(False)
+    rig.stop()
     system.prescribe_velocity(top, (speed, 0.0, 0.0), components=(0, 1), set_current=False)
-    period = surface_period(system.positions[base], d)
-    system.advance(int(round(run_in * period / (speed * dt))))
+    period = surface_period(system.reference_positions[rig.surface], d)
+    rig.advance(int(round(run_in * period / (speed * dt))))
     per_period = int(round(period / (speed * dt)))
     rec = np.empty((periods * per_period + 1, 3))   # F_t, F_n, interface x
     rec[0] = _sample(system, slider, top, bottom)
     system.monitor_reaction("drive", top)
     dissipated = 0.0
     for k in range(1, len(rec)):
-        system.advance(1)
+        rig.advance(1)
         rec[k] = _sample(system, slider, top, bottom)
         dissipated += system.contact_dissipation_last_step()
     ft, fn, x = rec[1:, 0], rec[1:, 1], rec[:, 2]
@@ -209,7 +236,7 @@ def run_sliding(friction: float, material: Material, normal_stress: float = 20e6
     work = float(np.sum(f_mid * np.diff(x)))
     return SlidingResult(
         friction=float(friction), packing=pk.name, rotation=rotation,
-        normal_stress=float(normal_stress), automata=system.n, steps=system.step_count, dt=dt,
+        normal_stress=float(normal_stress), automata=system.n, steps=rig.step_count, dt=dt,
         ratio=ratio, ratio_per_period=per, drive_ratio=float(drive.mean() / fn_mean),
         fluctuation=float(ft.std() / fn_mean), normal_force=float(fn_mean),
         normal_force_applied=float(f_n), mean_tangential_over_normal=ratio,
@@ -220,7 +247,42 @@ def run_sliding(friction: float, material: Material, normal_stress: float = 20e6
         slider_ratio=float(slider_ratio), viscosity=float(mat.eta_n),
         contact=dict(system.contacts.stats(), skin_overruns=system.contact_skin_overruns),
         physics=system.physics().as_dict(), wall_s=time.perf_counter() - t0,
+        substrate=rig.description(),
         series=np.column_stack([log[:, 0], ft, fn, drive, x[1:]]))
+
+
+class MCARig:
+    """The sliding scene's stepping verbs for automata only (``run_sliding``'s rig)."""
+
+    def __init__(self, system, slider_mask, top, bottom, base, area):
+        self.system, self.slider_mask, self.top, self.bottom = system, slider_mask, top, bottom
+        self.base, self.surface, self.area = base, base, area
+
+    def stable_dt(self) -> float:
+        return self.system.stable_dt()
+
+    def set_dt(self, dt: float) -> None:
+        self.system.set_dt(dt)
+
+    @property
+    def dt(self) -> float:
+        return self.system.dt
+
+    @property
+    def step_count(self) -> int:
+        return self.system.step_count
+
+    def advance(self, n: int) -> None:
+        self.system.advance(n)
+
+    def set_preload_damping(self, on: bool) -> None:
+        self.system.set_damping(0.7 if on else 0.0, compiled=True)
+
+    def stop(self) -> None:
+        self.system.stop()
+
+    def description(self) -> dict:
+        return {"model": "mca", "automata": int(self.system.n)}
 
 
 def surface_period(layer, d):

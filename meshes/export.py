@@ -80,3 +80,13 @@ def build_file(shape: str, path: str, **params) -> dict:
         groups = BUILDERS[shape](g, **params)
         write(g, path)
     return groups
+
+
+def scale_nodes(gmsh, factor: float) -> None:
+    """Multiply every mesh node's coordinates by ``factor`` (a model built in scaled units
+    written in metres); the geometry itself is left as it is."""
+    for dim, tag in gmsh.model.getEntities():
+        nodes, coords, params = gmsh.model.mesh.getNodes(dim, tag, includeBoundary=False)
+        coords = coords.reshape(-1, 3) * factor
+        for n, c in zip(nodes, coords):
+            gmsh.model.mesh.setNode(int(n), c.tolist(), [])

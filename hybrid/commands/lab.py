@@ -35,6 +35,15 @@ def register(sub) -> None:
                    help="sliding: Coulomb friction coefficient μ of the contact (default 0.5)")
     p.add_argument("--normal-stress", type=float, default=20e6,
                    help="sliding: normal stress on the slider in Pa (default 20e6)")
+    p.add_argument("--substrate", default="mca", choices=("mca", "hybrid"),
+                   help="sliding: the substrate of automata only, or discrete only in its top "
+                        "--zone-depth rows, an overlap of 4 rows beneath, continuum below "
+                        "(default mca)")
+    p.add_argument("--depth", type=int, default=None,
+                   help="sliding: substrate thickness in automaton rows (default 3 for mca, "
+                        "12 for hybrid; with mca and a depth, the hybrid's lattice throughout)")
+    p.add_argument("--zone-depth", type=int, default=3,
+                   help="sliding --substrate hybrid: rows of the discrete zone (default 3)")
     p.add_argument("--output", default=None,
                    help="sliding: write the per-step series (t, friction, normal and drive "
                         "force, interface x) to this CSV file (never overwritten)")
@@ -179,7 +188,8 @@ def _run_sliding(args, material) -> int:
                     packing=args.packing, d=1e-9 if args.d is None else args.d,
                     speed=5.0 if args.speed is None else args.speed,
                     dt_factor=0.5 if args.dt_factor is None else args.dt_factor,
-                    rotation=args.rotation or "explicit")
+                    rotation=args.rotation or "explicit", substrate=args.substrate,
+                    depth=args.depth, zone_depth=args.zone_depth)
     if args.output:
         r.write_series(args.output)
     if args.json:
@@ -188,6 +198,9 @@ def _run_sliding(args, material) -> int:
     print(_describe_physics(r.physics))
     print(f"lab sliding: μ = {r.friction:g}, packing {r.packing}, rotation {r.rotation}, "
           f"P = {r.normal_stress:g} Pa, V = {r.speed:g} m/s, {r.automata} automata, "
+          f"substrate {r.substrate['model']}"
+          + (f" ({r.substrate['fem_cells']} cells, {r.substrate['tied_automata']} tied)"
+             if r.substrate["model"] == "hybrid" else "") + ", "
           f"{r.steps} steps of {r.dt:.3g} s, {r.wall_s:.1f} s")
     per = ", ".join(f"{v:.4f}" for v in r.ratio_per_period)
     print(f"  friction/normal ratio {r.ratio:.4f} over {r.periods} substrate periods "

@@ -57,7 +57,8 @@ class HybridModel:
 
 def build_hybrid(layout: Layout, material, packing: str = "sc", *, rotation: str = "explicit",
                  conditions=(), dt_factor: float = 0.9, ramp: str = "linear",
-                 system_options=None, solver_options=None) -> HybridModel:
+                 extra_bodies=(), origin=None, system_options=None,
+                 solver_options=None) -> HybridModel:
     """The coupled model of ``layout`` for one isotropic material.
 
     Args:
@@ -68,6 +69,11 @@ def build_hybrid(layout: Layout, material, packing: str = "sc", *, rotation: str
         conditions: fem.bcs conditions on the body's faces (names x-min ... z-max); faces of
             the discrete zone that lie on the body's surface are the automata's to load.
         dt_factor: step as a fraction of the smaller stable step.
+        extra_bodies: further ``mca.system.Body`` outside the coupled body (e.g. a slider on
+            a zone face that lies on the body's surface); automata only, unweighted, untied
+            (the system's bodies 1, 2, ... after the coupled body 0).
+        origin: a lattice point of the coupled body's packing (m; default: the lattice box's
+            lower corner), e.g. to put the automata where a full-MCA body's would be.
         system_options, solver_options: extra keyword arguments of System / ExplicitSolver.
     """
     from fem.explicit import ExplicitSolver, Material as FemMaterial
@@ -75,9 +81,21 @@ def build_hybrid(layout: Layout, material, packing: str = "sc", *, rotation: str
     from mca.system import Body, System
 
     alpha = layout.ramp(ramp)
-    system = System([Body("discrete", layout.lattice_box, material, packing, layout.d)],
-                    rotation=rotation, **(system_options or {}))
-    weights = automata_weights(alpha, system.reference_positions, system.pair_i, system.pair_j)
+    system = System([Body("discrete", layout.lattice_box, material, packing, layout.d,
+                          origin=origin),
+                     *extra_bodies], rotation=rotation, **(system_options or {}))
+    coupled = system.body_of == 0
+    X = system.reference_positions
+    weights = automata_weights(alpha, X, system.pair_i, system.pair_j)
+    if not coupled.all():
+        extra = ~coupled
+        outside = extra[system.pair_i] | extra[system.pair_j]
+        if np.any(weights.alpha[extra] < 1.0) or np.any(weights.pair[outside] < 1.0):
+            bad = np.flatnonzero(extra & (weights.alpha < 1.0))
+            where = np.round(X[bad[0]], 9).tolist() if len(bad) else "a pair"
+            raise InputError(f"coupling: an automaton of an extra body at {where} m lies in "
+                             "the overlap (extra bodies must stay outside the coupled body, "
+                             "beyond a zone face on its surface)")
     system.set_weights(weights.mass, weights.pair)
     mesh = build_mesh("box-with-cavity", **layout.mesh_parameters())
     solver = ExplicitSolver(mesh.mesh, FemMaterial(material.rho, material.K, material.G),

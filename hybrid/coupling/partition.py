@@ -113,9 +113,14 @@ class Layout:
         return lo + 0.5 * self.d, hi - 0.5 * self.d
 
     def ramp(self, kind: str = "linear") -> BoxRamp:
-        """The weight α(x) of this layout: 1 in the zone, 0 on the shell's outer faces."""
+        """The weight α(x) of this layout: 1 in the zone, 0 on the shell's outer faces; 1
+        beyond a zone face that lies on the body's surface (outside the body: no overlap)."""
+        b_lo, b_hi = _box(self.body, "body")
         z_lo, z_hi = _box(self.zone, "zone")
-        return BoxRamp(tuple(z_lo), tuple(z_hi), self.delta, kind)
+        tol = 1e-9 * float(np.max(b_hi - b_lo))
+        return BoxRamp(tuple(z_lo), tuple(z_hi), self.delta, kind,
+                       open_lo=tuple(bool(v) for v in np.abs(z_lo - b_lo) < tol),
+                       open_hi=tuple(bool(v) for v in np.abs(z_hi - b_hi) < tol))
 
     def mesh_parameters(self) -> dict:
         """Arguments of ``fem.mesh_io.build_mesh("box-with-cavity", ...)``."""

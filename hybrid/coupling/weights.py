@@ -23,14 +23,18 @@ RAMPS = ("linear", "cubic")
 class BoxRamp:
     """α(x) of a box zone [lo, hi] with an overlap of thickness ``delta`` (m).
 
-    A zone face on the body's free surface (a sliding track on top) needs nothing special:
-    no point of the body lies beyond it.
+    A zone face on the body's free surface (a sliding track on top) has no overlap beyond
+    it: no point of the body lies there, and whatever does (a counterbody of automata in
+    contact with the zone) is not part of the coupling. ``open_lo``/``open_hi`` (3 bools
+    each) mark such faces; the distance ignores the excess beyond them, so α = 1 there.
     """
 
     lo: tuple
     hi: tuple
     delta: float
     ramp: str = "linear"
+    open_lo: tuple = (False, False, False)
+    open_hi: tuple = (False, False, False)
 
     def __post_init__(self):
         lo, hi = np.asarray(self.lo, float), np.asarray(self.hi, float)
@@ -45,7 +49,9 @@ class BoxRamp:
     def distance(self, x: np.ndarray) -> np.ndarray:
         """(n,) max-norm distance (m) of points ``x`` (n, 3) from the zone box (0 inside)."""
         lo, hi = np.asarray(self.lo, float), np.asarray(self.hi, float)
-        excess = np.maximum(np.maximum(lo - x, x - hi), 0.0)
+        below = np.where(np.asarray(self.open_lo, bool), 0.0, lo - x)
+        above = np.where(np.asarray(self.open_hi, bool), 0.0, x - hi)
+        excess = np.maximum(np.maximum(below, above), 0.0)
         return excess.max(axis=1)
 
     def __call__(self, x: np.ndarray) -> np.ndarray:

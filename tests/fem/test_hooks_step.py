@@ -178,3 +178,39 @@ def test_synchronised_velocity_of_a_uniform_acceleration(box):
         assert np.abs(out - half).max() < 1e-12 * np.abs(half).max()
     assert max(errs) < 2e-15                       # measured 4.7e-16
     assert max(mean_errs) > 1e-2                   # plain mean off when dt changes: 0.061
+
+
+def test_mass_damping_switched_at_run_time_decays_a_rigid_translation_as_exp():
+    """``set_mass_damping``: a free body translating rigidly feels only C = alpha M, so
+    v(t) = v0 exp(-alpha t) (m v' = -alpha m v); off again, v stays constant."""
+    from dolfinx import mesh
+    from mpi4py import MPI
+
+    from fem import bcs
+    from fem.errors import InputError
+    from fem.explicit import STEEL, ExplicitSolver
+
+    msh = mesh.create_box(MPI.COMM_SELF, [np.zeros(3), np.array([0.2, 0.1, 0.1])], [4, 2, 2])
+    ft, ids = bcs.box_facet_tags(msh)
+    s = ExplicitSolver(msh, STEEL, [], ft, ids)
+    st = s.state()
+    st["v"] = np.tile([1.0, 0.0, 0.0], len(s.X))
+    st["v_old"] = st["v"].copy()
+    s.set_state(st)
+    dt = 0.5 * s.stable_dt()
+    alpha = 0.05 / dt                       # alpha dt = 0.05
+    s.set_mass_damping(alpha)
+    n = 40
+    for _ in range(n):
+        s.advance(dt)
+    v = s.state()["v"].reshape(-1, 3)
+    expected = np.exp(-alpha * n * dt)      # 0.1353
+    # measured -4.2e-4 relative (the trapezoid's (alpha dt)^3/12 per step, 40 steps)
+    assert np.allclose(v[:, 0], expected, rtol=1.2e-3, atol=0)
+    assert np.abs(v[:, 1:]).max() < 1e-12
+    s.set_mass_damping(0.0)
+    for _ in range(10):
+        s.advance(dt)
+    assert np.allclose(s.state()["v"].reshape(-1, 3)[:, 0], v[:, 0], rtol=1e-12)
+    with pytest.raises(InputError, match="alpha"):
+        s.set_mass_damping(-1.0)

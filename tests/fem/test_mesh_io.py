@@ -169,3 +169,39 @@ def test_two_ranks_see_the_same_groups():
     shell_box = 0.07 * 0.065 * 0.03
     assert out["overlap"] == pytest.approx(shell_box - 0.05 * 0.045 * 0.02, rel=1e-12)
     assert out["mass"] == pytest.approx(7800 * (0.25 * 0.125 * 0.1 - 0.05 * 0.045 * 0.02), rel=1e-12)
+
+
+def test_a_nanometre_box_with_cavity_is_built_in_scaled_units():
+    """A 22 nm block with its cavity open on five faces (the sliding rig's zone) fails in
+    OpenCASCADE in metres (fixed 1e-7 confusion tolerance); built in scaled units, its
+    volume groups have the analytic volumes in m³ (overlap: the slab under the cavity)."""
+    import numpy as np
+
+    from fem.mesh_io import build_mesh, length_scale
+
+    d = 1e-9
+    L = (21.9 * d, 11.2 * d, 12 * d)
+    shape = dict(size=L, h=2 * d, cavity=((0.0, 0.0, 9 * d), L), shell=4 * d, h_fine=d,
+                 grading=8 * d)
+    assert length_scale(shape) == pytest.approx(1e-8) and length_scale({"size": (1, 1, 1)}) == 1.0
+    m = build_mesh("box-with-cavity", **shape)
+    x = m.mesh.geometry.x
+    cells = m.mesh.geometry.dofmap.array.reshape(-1, 4)
+
+    def volume(group):
+        P = x[cells[m.cells(group)]]
+        return float(np.sum(np.abs(np.linalg.det(P[:, 1:] - P[:, :1])) / 6.0))
+
+    assert volume("overlap") == pytest.approx(21.9 * 11.2 * 4 * d ** 3, rel=1e-9)
+    assert volume("continuum") == pytest.approx(21.9 * 11.2 * 5 * d ** 3, rel=1e-9)
+    assert x.max(axis=0) == pytest.approx([L[0], L[1], 9 * d], rel=1e-12)
+
+
+def test_the_msh_file_of_a_scaled_build_is_in_metres(tmp_path):
+    from fem.mesh_io import build_mesh, read_msh
+
+    path = str(tmp_path / "nano.msh")
+    m = build_mesh("box", size=(5e-9, 4e-9, 3e-9), h=1e-9, msh_path=path)
+    r = read_msh(path)
+    assert r.mesh.geometry.x.max(axis=0) == pytest.approx([5e-9, 4e-9, 3e-9], rel=1e-12)
+    assert r.mesh.topology.index_map(3).size_local == m.mesh.topology.index_map(3).size_local
