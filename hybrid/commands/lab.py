@@ -48,6 +48,10 @@ def register(sub) -> None:
                    help="wave-transmission: automata steps per continuum step (only 1)")
     p.add_argument("--steps", type=int, default=None,
                    help="patch: coupled steps after the strain is imposed (default 300)")
+    p.add_argument("--model", default="mca", choices=("mca", "hybrid"),
+                   help="simple-shear: mca (default) shears an all-automata specimen; hybrid "
+                        "shears a hybrid block (automata in the middle, overlap, continuum "
+                        "outside) through its outer continuum faces")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=run)
 
@@ -55,6 +59,8 @@ def register(sub) -> None:
 def run(args) -> int:
     from hybrid.lab import run_test
     material = parse_material(args.material)
+    if args.model == "hybrid":
+        return _run_hybrid_shear(args, material)
     if args.test == "sliding":
         return _run_sliding(args, material)
     if args.d is None:
@@ -111,6 +117,34 @@ def _run_patch(args, material) -> int:
     print(f"  largest force on an automaton at the first step / pair force "
           f"{r['max_spurious_force']:.3g}; largest speed / (c eps) {r['max_speed_over_c_eps']:.3g}")
     print(f"  at rest: largest speed after {r['steps']} steps {r['at_rest_max_speed']:.3g} m/s")
+    return 0
+
+
+def _run_hybrid_shear(args, material) -> int:
+    from mca.errors import InputError
+    if args.test != "simple-shear":
+        raise InputError(f"--model hybrid: only for simple-shear, got {args.test!r}")
+    from hybrid.lab import packing_3d
+    packing_3d(args.packing, "--model hybrid")          # refused before anything is built
+    args.d = 1e-3 if args.d is None else args.d
+    args.rotation = args.rotation or "explicit"
+    if args.dt_factor is not None and not 0.0 < args.dt_factor < 1.0:
+        raise InputError(f"--dt-factor: must be in (0, 1) for the coupled step, got "
+                         f"{args.dt_factor}")
+    from hybrid.coupling.shear import simple_shear
+    r = simple_shear(args.packing, args.rotation, d=args.d, strain=args.strain,
+                     material=material,
+                     dt_factor=0.9 if args.dt_factor is None else args.dt_factor)
+    if args.json:
+        print(json.dumps(r))
+        return 0
+    print(f"lab simple-shear (hybrid): packing {r['packing']}, rotation {r['rotation']}, "
+          f"{r['automata']} automata ({r['free_automata']} free, {r['tied_automata']} tied), "
+          f"{r['fem_cells']} cells, {r['steps']} steps, {r['wall_s']:.1f} s")
+    print(f"  overlap spins: {r['rotation_coupling']}")
+    print(f"  shear {r['applied_shear']:g} on the outer faces, {r['measured_shear']:.6g} in the "
+          f"discrete region; slope {r['shear_slope']:.6g} Pa vs {r['expected']:.6g} Pa, "
+          f"relative error {r['relative_error']:+.2e}")
     return 0
 
 
