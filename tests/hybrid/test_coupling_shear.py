@@ -1,0 +1,79 @@
+"""Simple shear through the overlap (hybrid/coupling/shear.py): the discrete region of a
+hybrid block sheared on its outer continuum faces shows slope G with explicit rotation
+(2G without), with the overlap automata's spins free (alpha-weighted inertia).
+
+The block is the patch test's (zone 6³ d, 4 overlap rows with elements of 2 d, a margin of
+4 rows with elements of 4 d); the reference is the material's G (mca-model §3-4).
+"""
+import json
+import subprocess
+import sys
+
+import pytest
+
+from hybrid.coupling.shear import simple_shear
+from mca.materials import Material
+
+STEEL = Material(K=170.3e9, G=79.37e9, rho=7800.0, name="steel")
+HYBRID = [sys.executable, "-m", "hybrid.cli"]
+
+
+def test_sc_explicit_rotation_gives_G():
+    r = simple_shear("sc", "explicit", material=STEEL)
+    print("sc explicit", r["relative_error"], r["measured_shear"], r["steps"])
+    assert r["expected"] == STEEL.G
+    assert r["converged"]
+    # measured +7.6e-4 (slope 1.00076 G; 1.0015 G with α = 3e5 1/s and 2000 relaxation
+    # steps): bound at 3x the larger, far below the 2 % goal and far from 2G
+    assert abs(r["relative_error"]) < 4.5e-3
+    # the discrete region takes the applied shear (measured 1.00058e-4 for 1e-4)
+    assert r["measured_shear"] == pytest.approx(1e-4, rel=2e-3)
+    assert r["tie_residual"] < 1e-9               # measured 9.7e-13
+    assert r["free_automata"] == 64 and r["automata"] == 2744
+
+
+def test_fcc_explicit_rotation_gives_G():
+    r = simple_shear("fcc", "explicit", material=STEEL)
+    print("fcc explicit", r["relative_error"], r["measured_shear"], r["steps"])
+    assert r["converged"]
+    # measured +5.0e-5 (1.0007 G with α = 3e5 1/s and 2000 relaxation steps): bound at
+    # 3x the larger
+    assert abs(r["relative_error"]) < 2.1e-3
+
+
+def run(*args):
+    return subprocess.run(HYBRID + list(args), capture_output=True, text=True, timeout=600)
+
+
+def test_cli_json_keys_and_no_rotation_gives_2G():
+    p = run("lab", "simple-shear", "--model", "hybrid", "--packing", "sc", "--rotation", "none",
+            "--material", "K=170.3e9,G=79.37e9,rho=7800", "--json")
+    assert p.returncode == 0, p.stderr
+    out = json.loads(p.stdout)
+    for key in ("shear_slope", "expected", "relative_error", "automata", "tied_automata",
+                "fem_cells", "steps", "wall_s"):
+        assert key in out
+    assert out["model"] == "hybrid" and out["rotation"] == "none"
+    assert out["expected"] == pytest.approx(2 * 79.37e9, rel=1e-12)
+    # measured −7.2e-3: the tangential springs resist the rigid rotation too (2G); the
+    # stiffer discrete region takes less of the applied shear (measured 8.41e-5 of 1e-4)
+    assert abs(out["relative_error"]) < 0.022
+    assert out["measured_shear"] < 0.9e-4
+
+
+@pytest.mark.parametrize("args, message", [
+    (("--packing", "sc2d"), "unknown packing 'sc2d'"),
+    (("--packing", "square"), "needs a 3D packing"),
+    (("--dt-factor", "1.0"), "must be in (0, 1)"),
+    (("--strain", "0.5"), "must be in (0, 0.01)"),
+])
+def test_cli_bad_input_exits_2(args, message):
+    p = run("lab", "simple-shear", "--model", "hybrid", *args, "--json")
+    assert p.returncode == 2
+    assert message in p.stderr
+
+
+def test_cli_model_hybrid_is_only_for_simple_shear():
+    p = run("lab", "patch", "--model", "hybrid")
+    assert p.returncode == 2
+    assert "only for simple-shear" in p.stderr
