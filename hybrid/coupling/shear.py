@@ -47,15 +47,68 @@ import numpy as np
 from hybrid.coupling.experiments import FACES, PATCH_BLOCK, centred_block, free_automata
 from mca.errors import InputError
 
-#: the rotation coupling of the overlap automata measured by this experiment (sides.py)
-ROTATION_COUPLING = "free spins, alpha-weighted inertia (not tied to the continuum spin)"
+#: how the tied automata's spins follow the continuum (``overlap_spins``): "free" is the
+#: coupled model's own choice (sides.py); the others are its alternatives, measured here
+OVERLAP_SPINS = {
+    "free": "free spins, alpha-weighted inertia (not tied to the continuum spin)",
+    "continuum": "tied automata's spins set every step to the host cell's 1/2 curl v",
+    "held": "tied automata's spins held at zero (a continuum without rotation)",
+}
+
+
+def host_spin_operator(solver, points: np.ndarray):
+    """(nodes (n, 4), gradients (n, 4, 3)): the host cell's nodes of each point (reference
+    positions, m) and their P1 shape-function gradients (1/m), so that the cell's spin is
+    ω = ½ Σ_I ∇N_I × v_I (½ curl v, constant over a P1 cell).
+
+    Points outside the mesh (tied automata a fraction of d inside the zone) take the cell
+    nearest by centroid, as the ties' interpolation does (build.tie_interpolation).
+    """
+    from scipy.spatial import cKDTree
+
+    loc = solver.locate_points(points, allow_outside=True)
+    cells = np.asarray(loc.cells, np.int64).copy()
+    out = np.flatnonzero(loc.outside | (cells < 0))
+    if len(out):
+        centroids = solver.X[solver.cells].mean(axis=1)
+        cells[out] = cKDTree(centroids).query(points[out])[1]
+    nodes = np.asarray(solver.cells[cells], np.int64)
+    P = solver.X[nodes]                                       # (n, 4, 3)
+    J = np.stack([P[:, 1] - P[:, 0], P[:, 2] - P[:, 0], P[:, 3] - P[:, 0]], axis=2)
+    g123 = np.linalg.inv(J)                                   # rows: ∇N_1, ∇N_2, ∇N_3
+    grads = np.concatenate([-g123.sum(axis=1, keepdims=True), g123], axis=1)
+    return nodes, grads
+
+
+class _SpinFollowingSide:
+    """Wraps the model's discrete participant: after the ties' corrections (in ``drift``,
+    which the coupled step calls once both sides are corrected) the tied automata's
+    half-step spins are set to the continuum spin of their host cells, from the corrected
+    nodal v^{n+1/2} (``System.correct_half_step_spins``, which books the torque)."""
+
+    def __init__(self, side, solver, nodes, grads):
+        self._side, self._solver = side, solver
+        self._nodes, self._grads = nodes, grads
+        self._w = np.zeros((len(side.tied), 3))
+
+    def __getattr__(self, name):
+        return getattr(self._side, name)
+
+    def drift(self, dt: float) -> None:
+        self._side.drift(dt)
+        v = self._solver.v.x.array.reshape(-1, 3)[self._nodes]          # (n, 4, 3)
+        target = 0.5 * np.cross(self._grads, v).sum(axis=1)
+        s = self._side.system
+        s.get_half_step_spins(self._side.tied, self._w)
+        s.correct_half_step_spins(self._side.tied, target - self._w)
 
 
 def simple_shear(packing: str = "sc", rotation: str = "explicit", d: float = 1e-3,
                  strain: float = 1e-4, ramp_steps: int = 200, relax_steps: int = 3000,
                  tolerance: float = 2e-4, fem_damping: float | None = None,
                  automata_damping: float = 0.0, check_every: int = 100,
-                 dt_factor: float = 0.9, material=None, **layout) -> dict:
+                 dt_factor: float = 0.9, overlap_spins: str = "free", material=None,
+                 **layout) -> dict:
     """Simple shear γ = ``strain`` of a hybrid block through its outer continuum faces.
 
     Args:
@@ -72,6 +125,9 @@ def simple_shear(packing: str = "sc", rotation: str = "explicit", d: float = 1e-
             the module docstring).
         check_every: steps between relaxation checks.
         dt_factor: coupled step as a fraction of the smaller stable step.
+        overlap_spins: how the tied automata's spins follow the continuum (explicit
+            rotation only): "free" (the coupled model's choice), "continuum" (set every
+            step to the host cell's ½ curl v) or "held" (held at zero); ``OVERLAP_SPINS``.
         material: mca.materials.Material (default: the CLI's steel).
         layout: arguments of ``centred_block`` (default ``experiments.PATCH_BLOCK``; element
             sizes in units of d).
@@ -95,6 +151,12 @@ def simple_shear(packing: str = "sc", rotation: str = "explicit", d: float = 1e-
     if relax_steps < 0 or not tolerance > 0:
         raise InputError(f"relaxation: relax_steps >= 0 and tolerance > 0 needed, got "
                          f"{relax_steps!r}, {tolerance!r}")
+    if overlap_spins not in OVERLAP_SPINS:
+        raise InputError(f"overlap_spins: expected one of {', '.join(OVERLAP_SPINS)}, got "
+                         f"{overlap_spins!r}")
+    if overlap_spins != "free" and rotation != "explicit":
+        raise InputError(f"overlap_spins: {overlap_spins!r} needs explicit rotation, got "
+                         f"{rotation!r}")
     if automata_damping < 0 or (fem_damping is not None and fem_damping < 0):
         raise InputError("damping: coefficients must be >= 0")
     mat = material or Material(K=170.3e9, G=79.37e9, rho=7800.0, name="steel")
@@ -116,6 +178,13 @@ def simple_shear(packing: str = "sc", rotation: str = "explicit", d: float = 1e-
         for dofs, vals, _ in drives:
             vals[:] = scale * (f.X[dofs // 3, 1] - y0)
 
+    tied = model.weights.tied
+    if overlap_spins == "continuum":
+        step = model.step
+        step.discrete = _SpinFollowingSide(step.discrete, f, *host_spin_operator(
+            f, s.reference_positions[tied]))
+    elif overlap_spins == "held":
+        s.prescribe_spin(tied, 0.0)
     # 1. the affine path on both sides
     drive(rate)
     v = np.zeros((s.n, 3))
@@ -123,6 +192,8 @@ def simple_shear(packing: str = "sc", rotation: str = "explicit", d: float = 1e-
     s.set_half_step_velocities(np.arange(s.n, dtype=np.int64), v)
     if rotation == "explicit":
         s.angular_velocities[:] = (0.0, 0.0, -0.5 * rate)
+        if overlap_spins == "held":
+            s.angular_velocities[tied] = 0.0
     fs = f.state()
     vn = np.zeros_like(f.X)
     vn[:, 0] = rate * (f.X[:, 1] - y0)
@@ -162,7 +233,8 @@ def simple_shear(packing: str = "sc", rotation: str = "explicit", d: float = 1e-
     slope = float(sigma[1, 0] / H[0, 1])
     expected = mat.G * (2.0 if rotation == "none" else 1.0)
     return {"model": "hybrid", "test": "simple-shear", "packing": pk.name,
-            "rotation": rotation, "rotation_coupling": ROTATION_COUPLING,
+            "rotation": rotation, "overlap_spins": overlap_spins,
+            "rotation_coupling": OVERLAP_SPINS[overlap_spins],
             "shear_slope": slope, "expected": expected,
             "relative_error": (slope - expected) / expected,
             "applied_shear": strain, "measured_shear": float(H[0, 1]),
