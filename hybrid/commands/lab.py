@@ -52,6 +52,10 @@ def register(sub) -> None:
                    help="simple-shear: mca (default) shears an all-automata specimen; hybrid "
                         "shears a hybrid block (automata in the middle, overlap, continuum "
                         "outside) through its outer continuum faces")
+    p.add_argument("--overlap-spins", default=None, choices=("free", "continuum", "held"),
+                   help="simple-shear --model hybrid: the tied automata's spins free (default, "
+                        "the coupled model's choice), set every step to the continuum spin "
+                        "1/2 curl v of their host cell, or held at zero")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=run)
 
@@ -59,6 +63,9 @@ def register(sub) -> None:
 def run(args) -> int:
     from hybrid.lab import run_test
     material = parse_material(args.material)
+    if args.overlap_spins is not None and args.model != "hybrid":
+        from mca.errors import InputError
+        raise InputError("--overlap-spins: only with --model hybrid")
     if args.model == "hybrid":
         return _run_hybrid_shear(args, material)
     if args.test == "sliding":
@@ -133,7 +140,7 @@ def _run_hybrid_shear(args, material) -> int:
                          f"{args.dt_factor}")
     from hybrid.coupling.shear import simple_shear
     r = simple_shear(args.packing, args.rotation, d=args.d, strain=args.strain,
-                     material=material,
+                     material=material, overlap_spins=args.overlap_spins or "free",
                      dt_factor=0.9 if args.dt_factor is None else args.dt_factor)
     if args.json:
         print(json.dumps(r))

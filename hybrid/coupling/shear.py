@@ -27,6 +27,12 @@ Procedure:
    (``ExplicitSolver``'s Rayleigh α, 0 during the ramp) until the largest speed on either
    side is below ``tolerance`` times the ramp's largest speed, or ``relax_steps``.
 
+Rotations. The coupled model leaves the tied automata's spins free (α-weighted inertia);
+``overlap_spins`` measures the alternatives on the same block: "continuum" sets the tied
+automata's half-step spins after every step to the host cell's ½ curl v (constant over a
+P1 cell, from the corrected nodal velocities; ``System.correct_half_step_spins``), "held"
+holds them at zero. Figures and the decision: hybrid/coupling/sides.py.
+
 Damping. The coupled step has no damping of its own. The automata's local (Cundall)
 damping, the lab's relaxation, is off by default here: with the ties it locks into a
 period-2 oscillation (velocities flipping sign every step) that it sustains instead of

@@ -16,6 +16,28 @@ linear system, ½ v_{n−½}·M v_{n+½} (likewise for spins), on both sides. Th
 the fastest modes (measured up to 0.9 % on the test block, whose impulse excites modes
 near the mesh cut-off); the product form is the quantity whose sum over both sides the
 coupled scheme conserves (to round-off for the linear 1-D prototype).
+
+Rotations in the overlap: the tied automata's spins are free, with the α-weighted inertia
+of ``System.set_weights``; only their velocities are tied. The continuum has no rotational
+degrees of freedom, and the simple-shear test (``hybrid lab simple-shear --model hybrid``,
+hybrid/coupling/shear.py: the patch-test block sheared γ = 1e-4 on its outer continuum
+faces, slope σ_xy/(du_x/dy) of the free automata) shows this is enough for slope G with
+explicit rotation — the free spins settle to the material rotation under the tied
+translations — measured against G:
+
+    overlap spins                                  SC           FCC
+    free (this choice)                         +7.6e-4      +5.0e-5
+      (relaxed 10⁴ steps)                      +8.1e-4      +6.1e-5
+    set every step to the host cell's ½ curl v −1.6e-4      −6.4e-4
+    held at zero (no rotation in the overlap)  +7.1e-2      +6.4e-2
+
+(without rotation, SC free: −7.2e-3 against 2G.) Tying the spins to ½ curl v passes as
+well but is not kept: the continuum has no rotational degree of freedom to take the
+reaction, so the spin corrections do work that nothing balances — the weighted total
+energy of the test block under a velocity bump drifts by up to 1.1e-2 over 1000 steps
+(8.4e-11 with free spins), beyond the coupling's 0.5 % energy goal, for no gain in the
+slope. Holding the overlap's spins (as a rotation-free continuum would) is what the test
+is there to catch: 7 % stiff.
 """
 from __future__ import annotations
 

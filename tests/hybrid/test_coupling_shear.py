@@ -1,6 +1,7 @@
 """Simple shear through the overlap (hybrid/coupling/shear.py): the discrete region of a
 hybrid block sheared on its outer continuum faces shows slope G with explicit rotation
-(2G without), with the overlap automata's spins free (alpha-weighted inertia).
+(2G without), with the overlap automata's spins free (alpha-weighted inertia); the
+alternatives (spins set to the continuum's, or held) measured against it.
 
 The block is the patch test's (zone 6³ d, 4 overlap rows with elements of 2 d, a margin of
 4 rows with elements of 4 d); the reference is the material's G (mca-model §3-4).
@@ -41,6 +42,64 @@ def test_fcc_explicit_rotation_gives_G():
     assert abs(r["relative_error"]) < 2.1e-3
 
 
+def test_spins_set_to_the_continuum_spin_also_give_G():
+    """The alternative rotation coupling (sides.py): tied spins = host cell's ½ curl v."""
+    r = simple_shear("sc", "explicit", overlap_spins="continuum", material=STEEL)
+    print("sc continuum spins", r["relative_error"])
+    assert r["converged"]
+    assert abs(r["relative_error"]) < 5e-4        # measured −1.6e-4
+
+
+def test_held_overlap_spins_are_caught():
+    """Overlap spins held at zero (a rotation-free continuum's view) make the region stiff:
+    the test sees the rotation coupling."""
+    r = simple_shear("sc", "explicit", overlap_spins="held", relax_steps=600, material=STEEL)
+    print("sc held spins", r["relative_error"])
+    # measured +7.06e-2 (+7.06e-2 too after 10⁴ relaxation steps)
+    assert 0.035 < r["relative_error"] < 0.14
+
+
+def test_spins_set_to_the_continuum_break_the_energy_balance():
+    """Why the free spins are kept: setting the tied spins does work the continuum does not
+    balance. A velocity bump in the free block of test_coupling_3d, 500 steps."""
+    import numpy as np
+
+    from hybrid.coupling.build import build_hybrid
+    from hybrid.coupling.experiments import centred_block
+    from hybrid.coupling.shear import _SpinFollowingSide, host_spin_operator
+
+    d = 1e-3
+    lay = centred_block(d, zone_cells=6, overlap_rows=4, margin_cells=4, h_overlap=2 * d,
+                        h=4 * d)
+    drift = {}
+    for spins in ("free", "continuum"):
+        model = build_hybrid(lay, STEEL, "sc")
+        s, f = model.system, model.solver
+        if spins == "continuum":
+            model.step.discrete = _SpinFollowingSide(model.step.discrete, f, *host_spin_operator(
+                f, s.reference_positions[model.weights.tied]))
+        c = np.asarray(lay.zone, float).mean(axis=0)
+
+        def bump(X):
+            out = np.zeros_like(X)
+            out[:, 0] = 0.05 * np.exp(-np.sum((X - c) ** 2, axis=1) / (3 * d) ** 2)
+            return out
+        s.set_half_step_velocities(np.arange(s.n, dtype=np.int64), bump(s.reference_positions))
+        fs = f.state()
+        fs["v"] = bump(f.X).ravel()
+        f.set_state(fs)
+        model.advance(1)
+        e0 = model.energies()["total"]
+        dev = []
+        for _ in range(5):
+            model.advance(100)
+            dev.append(model.energies()["total"] / e0 - 1.0)
+        drift[spins] = float(np.max(np.abs(dev)))
+    print("energy drift", drift)
+    assert drift["free"] < 1.5e-10                # measured 4.9e-11
+    assert drift["continuum"] > 3e-3              # measured 1.1e-2 (at step 100)
+
+
 def run(*args):
     return subprocess.run(HYBRID + list(args), capture_output=True, text=True, timeout=600)
 
@@ -66,6 +125,7 @@ def test_cli_json_keys_and_no_rotation_gives_2G():
     (("--packing", "square"), "needs a 3D packing"),
     (("--dt-factor", "1.0"), "must be in (0, 1)"),
     (("--strain", "0.5"), "must be in (0, 0.01)"),
+    (("--rotation", "none", "--overlap-spins", "held"), "needs explicit rotation"),
 ])
 def test_cli_bad_input_exits_2(args, message):
     p = run("lab", "simple-shear", "--model", "hybrid", *args, "--json")
@@ -77,3 +137,6 @@ def test_cli_model_hybrid_is_only_for_simple_shear():
     p = run("lab", "patch", "--model", "hybrid")
     assert p.returncode == 2
     assert "only for simple-shear" in p.stderr
+    p = run("lab", "simple-shear", "--overlap-spins", "held")
+    assert p.returncode == 2
+    assert "only with --model hybrid" in p.stderr
