@@ -36,11 +36,14 @@ holds them at zero. Figures and the decision: hybrid/coupling/sides.py.
 Damping. The coupled step has no damping of its own. The automata's local (Cundall)
 damping, the lab's relaxation, is off by default here: with the ties it locks into a
 period-2 oscillation (velocities flipping sign every step) that it sustains instead of
-damping — measured 5.0e-3 m/s on every automaton and 5.6e-3 m/s in the overlap nodes,
-constant over 4000 steps, with α = 0.7 (SC, explicit, ``automata_damping=0.7``). The
+damping — measured 7.1e-3 m/s (2.6 % of the ramp's largest speed, 0.27 m/s) on the
+automata, the same after 1000 and after 4000 relaxation steps, with α = 0.7 and the
+continuum's default mass damping (SC, explicit, ``automata_damping=0.7``; 5.0e-3 m/s with
+α = 3e5 1/s or none on the continuum); the slope hardly moves (+9.8e-4). The
 continuum's mass damping alone relaxes the whole block: the tied automata follow the
-damped nodes and the free zone loses its motion through them (largest speed 2e-5 m/s of
-a ramp peak of 0.27 m/s after 1000 steps). The default α is π v_S / L, about half of
+damped nodes and the free zone loses its motion through them (SC: below the default
+tolerance, 2e-4 of the ramp's peak, after 400 relaxation steps; it levels off at about
+1.1e-4 of it after 10⁴ steps, the slope moving from +7.6e-4 to +8.1e-4). The default α is π v_S / L, about half of
 critical for the block's lowest shear mode.
 """
 from __future__ import annotations

@@ -100,6 +100,16 @@ def test_spins_set_to_the_continuum_break_the_energy_balance():
     assert drift["continuum"] > 3e-3              # measured 1.1e-2 (at step 100)
 
 
+def test_local_damping_of_the_automata_does_not_relax_the_coupled_block():
+    """Why the relaxation damps the continuum only (shear.py): the automata's local damping
+    sustains a period-2 oscillation through the ties."""
+    r = simple_shear("sc", "explicit", automata_damping=0.7, relax_steps=1000, material=STEEL)
+    print("local damping", r["residual_speed_over_peak"], r["relative_error"])
+    assert not r["converged"]
+    # measured 2.64e-2 after 1000 and after 4000 steps (1e-4 without local damping)
+    assert r["residual_speed_over_peak"] > 0.9e-2
+
+
 def run(*args):
     return subprocess.run(HYBRID + list(args), capture_output=True, text=True, timeout=600)
 
