@@ -21,7 +21,7 @@ def register(sub) -> None:
                    help="K=..,G=..,rho=.. or E=..,nu=..,rho=.. or vp=..,vs=..,rho=.. (SI; default: the seed's steel)")
     p.add_argument("--rotation", default=None, choices=("explicit", "averaged", "none"),
                    help="rotation mode (default explicit)")
-    p.add_argument("--size", type=int, default=8, help="specimen edge in automaton sizes (default 8)")
+    p.add_argument("--size", type=int, default=8, help="specimen edge in automaton sizes (default 8; --model mca)")
     p.add_argument("--strain", type=float, default=1e-4, help="final strain (default 1e-4)")
     p.add_argument("--d", type=float, default=None,
                    help="automaton size in m (default 1e-3; sliding 1e-9)")
