@@ -28,10 +28,11 @@ translations — measured against G:
     overlap spins                                  SC           FCC
     free (this choice)                         +7.6e-4      +5.0e-5
       (relaxed 10⁴ steps)                      +8.1e-4      +6.1e-5
+      (zone 10³ d, margin 6 rows)              +5.7e-4      −3.0e-5
     set every step to the host cell's ½ curl v −1.6e-4      −6.4e-4
     held at zero (no rotation in the overlap)  +7.1e-2      +6.4e-2
 
-(without rotation, SC free: −7.2e-3 against 2G.) Tying the spins to ½ curl v passes as
+(HCP free +9.7e-4; without rotation, free spins, against 2G: SC −7.2e-3, FCC −3.0e-3.) Tying the spins to ½ curl v passes as
 well but is not kept: the continuum has no rotational degree of freedom to take the
 reaction, so the spin corrections do work that nothing balances — the weighted total
 energy of the test block under a velocity bump drifts by up to 1.1e-2 over 1000 steps

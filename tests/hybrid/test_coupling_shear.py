@@ -33,13 +33,25 @@ def test_sc_explicit_rotation_gives_G():
     assert r["free_automata"] == 64 and r["automata"] == 2744
 
 
-def test_fcc_explicit_rotation_gives_G():
-    r = simple_shear("fcc", "explicit", material=STEEL)
-    print("fcc explicit", r["relative_error"], r["measured_shear"], r["steps"])
+# measured: FCC +5.0e-5 (+7e-4 with α = 3e5 1/s and 2000 relaxation steps), HCP +9.7e-4
+# (+9.5e-4 after 10⁴ relaxation steps); bounds at 3x the larger
+@pytest.mark.parametrize("packing, bound", [("fcc", 2.1e-3), ("hcp", 3e-3)])
+def test_fcc_hcp_explicit_rotation_give_G(packing, bound):
+    r = simple_shear(packing, "explicit", material=STEEL)
+    print(packing, "explicit", r["relative_error"], r["measured_shear"], r["steps"])
     assert r["converged"]
-    # measured +5.0e-5 (1.0007 G with α = 3e5 1/s and 2000 relaxation steps): bound at
-    # 3x the larger
-    assert abs(r["relative_error"]) < 2.1e-3
+    assert abs(r["relative_error"]) < bound
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("packing", ["sc", "fcc"])
+def test_larger_block_explicit_rotation_gives_G(packing):
+    """Zone of 10³ d and a margin of 6 rows (SC 343, FCC 665 free automata)."""
+    r = simple_shear(packing, "explicit", zone_cells=10, margin_cells=6, material=STEEL)
+    print(packing, "larger block", r["relative_error"], r["free_automata"])
+    assert r["converged"]
+    # measured SC +5.7e-4, FCC −3.0e-5 (the small block's +7.6e-4, +5.0e-5)
+    assert abs(r["relative_error"]) < 2.3e-3
 
 
 def test_spins_set_to_the_continuum_spin_also_give_G():
