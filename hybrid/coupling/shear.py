@@ -182,6 +182,9 @@ def simple_shear(packing: str = "sc", rotation: str = "explicit", d: float = 1e-
     dt = model.step.dt
     rate = strain / (ramp_steps * dt)
     drives = f.boundary.velocity                 # [(x dofs of one face, values, pulse)]
+    if len(drives) != len(FACES):
+        raise InputError(f"simple shear: expected one velocity drive per outer face, the "
+                         f"solver resolved {len(drives)}")
 
     def drive(scale):
         for dofs, vals, _ in drives:
@@ -243,7 +246,8 @@ def simple_shear(packing: str = "sc", rotation: str = "explicit", d: float = 1e-
     expected = mat.G * (2.0 if rotation == "none" else 1.0)
     return {"model": "hybrid", "test": "simple-shear", "packing": pk.name,
             "rotation": rotation, "overlap_spins": overlap_spins,
-            "rotation_coupling": OVERLAP_SPINS[overlap_spins],
+            "rotation_coupling": (OVERLAP_SPINS[overlap_spins] if rotation == "explicit" else
+                                  f"no spin degrees of freedom (rotation {rotation})"),
             "shear_slope": slope, "expected": expected,
             "relative_error": (slope - expected) / expected,
             "applied_shear": strain, "measured_shear": float(H[0, 1]),

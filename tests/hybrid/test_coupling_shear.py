@@ -135,6 +135,7 @@ def test_cli_json_keys_and_no_rotation_gives_2G():
                 "fem_cells", "steps", "wall_s"):
         assert key in out
     assert out["model"] == "hybrid" and out["rotation"] == "none"
+    assert out["rotation_coupling"] == "no spin degrees of freedom (rotation none)"
     assert out["expected"] == pytest.approx(2 * 79.37e9, rel=1e-12)
     # measured −7.2e-3: the tangential springs resist the rigid rotation too (2G); the
     # stiffer discrete region takes less of the applied shear (measured 8.41e-5 of 1e-4)
