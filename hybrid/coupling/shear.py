@@ -89,7 +89,7 @@ def host_spin_operator(solver, points: np.ndarray):
     return nodes, grads
 
 
-class _SpinFollowingSide:
+class SpinFollowingSide:
     """Wraps the model's discrete participant: after the ties' corrections (in ``drift``,
     which the coupled step calls once both sides are corrected) the tied automata's
     half-step spins are set to the continuum spin of their host cells, from the corrected
@@ -110,6 +110,22 @@ class _SpinFollowingSide:
         s = self._side.system
         s.get_half_step_spins(self._side.tied, self._w)
         s.correct_half_step_spins(self._side.tied, target - self._w)
+
+
+def follow_continuum_spins(model) -> None:
+    """Make the tied automata of ``model`` (build.HybridModel, explicit rotation) take the
+    continuum spin ½ curl v of their host cells after every coupled step (the alternative
+    to free spins measured in sides.py; not energy-conserving: nothing takes the
+    reaction)."""
+    s, f, step = model.system, model.solver, model.step
+    if isinstance(step.discrete, SpinFollowingSide):
+        return
+    mode = s.physics().kernel.rotation
+    if mode != "explicit":
+        raise InputError(f"overlap_spins: following the continuum spin needs explicit "
+                         f"rotation, got {mode!r}")
+    step.discrete = SpinFollowingSide(step.discrete, f, *host_spin_operator(
+        f, s.reference_positions[model.weights.tied]))
 
 
 def simple_shear(packing: str = "sc", rotation: str = "explicit", d: float = 1e-3,
@@ -192,9 +208,7 @@ def simple_shear(packing: str = "sc", rotation: str = "explicit", d: float = 1e-
 
     tied = model.weights.tied
     if overlap_spins == "continuum":
-        step = model.step
-        step.discrete = _SpinFollowingSide(step.discrete, f, *host_spin_operator(
-            f, s.reference_positions[tied]))
+        follow_continuum_spins(model)
     elif overlap_spins == "held":
         s.prescribe_spin(tied, 0.0)
     # 1. the affine path on both sides

@@ -78,7 +78,7 @@ def test_spins_set_to_the_continuum_break_the_energy_balance():
 
     from hybrid.coupling.build import build_hybrid
     from hybrid.coupling.experiments import centred_block
-    from hybrid.coupling.shear import _SpinFollowingSide, host_spin_operator
+    from hybrid.coupling.shear import follow_continuum_spins
 
     d = 1e-3
     lay = centred_block(d, zone_cells=6, overlap_rows=4, margin_cells=4, h_overlap=2 * d,
@@ -88,8 +88,7 @@ def test_spins_set_to_the_continuum_break_the_energy_balance():
         model = build_hybrid(lay, STEEL, "sc")
         s, f = model.system, model.solver
         if spins == "continuum":
-            model.step.discrete = _SpinFollowingSide(model.step.discrete, f, *host_spin_operator(
-                f, s.reference_positions[model.weights.tied]))
+            follow_continuum_spins(model)
         c = np.asarray(lay.zone, float).mean(axis=0)
 
         def bump(X):
