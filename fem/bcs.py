@@ -66,6 +66,9 @@ class Velocity:
     """Prescribed velocity on ``face`` (m/s): ``value * pulse(t)`` (pulse None = 1).
 
     ``component`` None: value is a 3-vector for all components; else a scalar for that one.
+    ``value`` may also be a function of the reference node positions X (k, 3) (m) returning
+    (k, 3), or (k,) for one component: a velocity varying over the face (e.g. the affine
+    field of a simple shear, v_x = γ̇ (y − y_0)), evaluated once when the solver is built.
     """
 
     face: str
@@ -260,6 +263,18 @@ def _vector3(name: str, value) -> np.ndarray:
     return arr
 
 
+def _velocity_field(name, cond, X):
+    """A Velocity condition's values at the face's nodes X (k, 3), checked."""
+    shape = (len(X), 3) if cond.component is None else (len(X),)
+    vals = np.asarray(cond.value(np.array(X, dtype=float)), dtype=float)
+    if vals.shape != shape:
+        raise InputError(f"boundary {name!r}: the velocity function returned shape "
+                         f"{vals.shape}, expected {shape}")
+    if not np.all(np.isfinite(vals)):
+        raise InputError(f"boundary {name!r}: the velocity function returned non-finite values")
+    return np.ascontiguousarray(vals)
+
+
 def build_boundary(V, facet_tags, face_ids: dict, conditions, rho: float, vP: float,
                    vS: float, vertex_to_node: np.ndarray, X: np.ndarray) -> BoundaryData:
     """Resolve conditions on named faces into nodal data (see BoundaryData).
@@ -299,13 +314,17 @@ def build_boundary(V, facet_tags, face_ids: dict, conditions, rho: float, vP: fl
                 raise InputError(f"boundary {name!r}: component must be 0, 1 or 2, got {comp}")
             zero.append(3 * nodes + comp)
         elif isinstance(cond, Velocity):
+            if cond.component is not None and int(cond.component) not in (0, 1, 2):
+                raise InputError(f"boundary {name!r}: component must be 0, 1 or 2, got "
+                                 f"{cond.component!r}")
+            field = _velocity_field(name, cond, X[nodes]) if callable(cond.value) else None
             if cond.component is None:
-                vec = _vector3(name, cond.value)
                 dofs = (3 * nodes[:, None] + np.arange(3)).ravel()
-                vals = np.tile(vec, len(nodes))
+                vals = (field.ravel() if field is not None
+                        else np.tile(_vector3(name, cond.value), len(nodes)))
             else:
                 dofs = 3 * nodes + int(cond.component)
-                vals = np.full(len(nodes), float(cond.value))
+                vals = field if field is not None else np.full(len(nodes), float(cond.value))
             velocity.append((dofs, vals, cond.pulse))
         elif isinstance(cond, Traction):
             vec = _vector3(name, cond.value)

@@ -19,12 +19,11 @@ Procedure:
    laws of the automata accumulate the loading path (a displacement imposed at once would
    leave their history at zero).
 2. *Ramp*: ``ramp_steps`` coupled steps with the faces' x velocity prescribed to γ̇ (y − y_lo).
-   ``fem.bcs.Velocity`` is uniform over a face; the affine values are written into the
-   resolved per-dof values of the solver's boundary data (``BoundaryData.velocity``, which
-   the step reads every step), and zeroed to hold the faces afterwards.
+   Each outer face carries a ``fem.bcs.Velocity`` whose value is the field y − y_lo and whose
+   time function is γ̇ during the ramp and 0 afterwards (the faces then held).
 3. *Relax*: every velocity zeroed (automata through ``System.stop``, which first commits the
    pair history), the faces held, mass-proportional damping α M on the continuum
-   (``ExplicitSolver``'s Rayleigh α, 0 during the ramp) until the largest speed on either
+   (``ExplicitSolver.set_mass_damping``, 0 during the ramp) until the largest speed on either
    side is below ``tolerance`` times the ramp's largest speed, or ``relax_steps``.
 
 Rotations. The coupled model leaves the tied automata's spins free (α-weighted inertia);
@@ -128,6 +127,17 @@ def follow_continuum_spins(model) -> None:
         f, s.reference_positions[model.weights.tied]))
 
 
+class _Ramp:
+    """Time function of the faces' shear drive: γ̇ (1/s) until ``t_end`` (s), 0 after;
+    evaluated at the half steps, where the solver imposes velocities."""
+
+    rate = 0.0
+    t_end = 0.0
+
+    def __call__(self, t: float) -> float:
+        return self.rate if t < self.t_end else 0.0
+
+
 def simple_shear(packing: str = "sc", rotation: str = "explicit", d: float = 1e-3,
                  strain: float = 1e-4, ramp_steps: int = 200, relax_steps: int = 3000,
                  tolerance: float = 2e-4, fem_damping: float | None = None,
@@ -189,30 +199,24 @@ def simple_shear(packing: str = "sc", rotation: str = "explicit", d: float = 1e-
     geo = dict(PATCH_BLOCK, **layout)
     geo["h_overlap"], geo["h"] = geo["h_overlap"] * d, geo["h"] * d
     lay = centred_block(d, **geo)
-    conditions = [Fixed(f) for f in FACES] + [Velocity(f, 0.0, component=0) for f in FACES]
+    y0 = float(lay.body[0][1])
+    edge = float(lay.body[1][1]) - y0
+    ramp = _Ramp()               # its rate and end are set once the coupled step is known
+    conditions = [Fixed(f) for f in FACES] + [
+        Velocity(f, lambda X: X[:, 1] - y0, component=0, pulse=ramp) for f in FACES]
     model = build_hybrid(lay, mat, pk.name, rotation=rotation, conditions=conditions,
                          dt_factor=dt_factor)
     s, f = model.system, model.solver
-    y0 = float(lay.body[0][1])
-    edge = float(lay.body[1][1]) - y0
     dt = model.step.dt
     rate = strain / (ramp_steps * dt)
-    drives = f.boundary.velocity                 # [(x dofs of one face, values, pulse)]
-    if len(drives) != len(FACES):
-        raise InputError(f"simple shear: expected one velocity drive per outer face, the "
-                         f"solver resolved {len(drives)}")
-
-    def drive(scale):
-        for dofs, vals, _ in drives:
-            vals[:] = scale * (f.X[dofs // 3, 1] - y0)
+    ramp.rate, ramp.t_end = rate, f.t + ramp_steps * dt
 
     tied = model.weights.tied
     if overlap_spins == "continuum":
         follow_continuum_spins(model)
     elif overlap_spins == "held":
         s.prescribe_spin(tied, 0.0)
-    # 1. the affine path on both sides
-    drive(rate)
+    # 1. the affine path on both sides (the faces' drive: v_x = γ̇ (y − y_0) while ramping)
     v = np.zeros((s.n, 3))
     v[:, 0] = rate * (s.reference_positions[:, 1] - y0)
     s.set_half_step_velocities(np.arange(s.n, dtype=np.int64), v)
@@ -229,8 +233,7 @@ def simple_shear(packing: str = "sc", rotation: str = "explicit", d: float = 1e-
     s.set_damping(0.0, compiled=compiled)
     # 2. ramp
     model.advance(ramp_steps, sample=False)
-    # 3. relax: faces held, everything at rest, damped
-    drive(0.0)
+    # 3. relax: faces held (the drive's pulse is 0 after the ramp), everything at rest, damped
     s.stop()
     fs = f.state()
     fs["v"][:] = 0.0
@@ -239,7 +242,7 @@ def simple_shear(packing: str = "sc", rotation: str = "explicit", d: float = 1e-
     s.set_damping(automata_damping, compiled=compiled)
     vs = math.sqrt(mat.G / mat.rho)
     alpha = math.pi * vs / edge if fem_damping is None else float(fem_damping)
-    f.alpha = alpha                              # Rayleigh α of the solver, read every step
+    f.set_mass_damping(alpha)
     v_peak = rate * edge
     relaxed, speed = 0, np.inf
     while relaxed < relax_steps:
@@ -250,7 +253,7 @@ def simple_shear(packing: str = "sc", rotation: str = "explicit", d: float = 1e-
                     float(np.abs(f.v.x.array).max()))
         if speed < tolerance * v_peak:
             break
-    f.alpha = 0.0
+    f.set_mass_damping(0.0)
     # measure on the free automata
     free = free_automata(model)
     X = s.reference_positions

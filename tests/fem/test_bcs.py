@@ -67,3 +67,24 @@ def test_roller_on_a_non_axis_face_needs_a_component(box):
         ExplicitSolver(msh, STEEL, [bcs.Roller("nowhere")], ft, ids)
     with pytest.raises(InputError, match="component must be"):
         ExplicitSolver(msh, STEEL, [bcs.Roller("x-min", component=3)], ft, ids)
+
+
+def test_velocity_given_as_a_field_over_the_face(box):
+    """``Velocity(value=callable)``: the imposed velocity of each face node is the field at
+    its position (here the affine shear drive v_x = 3 (y - 0.05) m/s, and a 3-vector field),
+    times the pulse; a wrong shape is refused naming the face."""
+    msh, ft, ids = box
+    s = ExplicitSolver(msh, STEEL, [
+        bcs.Velocity("x-max", lambda X: 3.0 * (X[:, 1] - 0.05), component=0),
+        bcs.Velocity("x-min", lambda X: np.column_stack([X[:, 2], -X[:, 2], 0 * X[:, 2]]))],
+        ft, ids)
+    s.advance(0.5 * s.stable_dt())
+    v = s.v.x.array.reshape(-1, 3)
+    right = s.boundary.faces["x-max"].nodes
+    left = s.boundary.faces["x-min"].nodes
+    assert np.allclose(v[right, 0], 3.0 * (s.X[right, 1] - 0.05), rtol=0, atol=1e-14)
+    assert np.ptp(v[right, 0]) == pytest.approx(0.6)          # y spans 0..0.2
+    assert np.allclose(v[left], np.column_stack([s.X[left, 2], -s.X[left, 2], 0 * left]),
+                       rtol=0, atol=1e-14)
+    with pytest.raises(InputError, match="'x-max'.*shape"):
+        ExplicitSolver(msh, STEEL, [bcs.Velocity("x-max", lambda X: X, component=0)], ft, ids)
