@@ -36,11 +36,17 @@ def add_arguments(p) -> None:
     p.add_argument("--rows", type=int, default=4, help="overlap rows")
     p.add_argument("--h-overlap", type=float, default=1.0, help="element size in the overlap (d)")
     p.add_argument("--h-far", type=float, default=4.0, help="element size far away (d)")
+    p.add_argument("--grading", type=float, default=None,
+                   help="distance over which the elements grow from --h-overlap to --h-far "
+                        "(d; default 2 x --rows, the layout's)")
     p.add_argument("--width", type=float, default=3.0, help="impulse width (d)")
     p.add_argument("--duration", type=float, default=0.0,
                    help="simulated time (s; 0: the far-boundary echo time of the smallest block)")
     p.add_argument("--repeat", type=int, default=5,
                    help="timed runs of each variant (restored to the same start; the median)")
+    p.add_argument("--rounds", type=int, default=2,
+                   help="child processes per variant, alternating which runs first (the "
+                        "machine's speed drifts between processes; wall = median of all runs)")
     p.add_argument("--threads", type=int, default=0,
                    help="numba threads of the automata in both variants (0 = all cores)")
     p.add_argument("--json", action="store_true")
@@ -52,13 +58,14 @@ def _material():
     return Material(K=210e9 / (3 * (1 - 0.6)), G=210e9 / 2.6, rho=7800.0, name="steel")
 
 
-def _layout(size, zone, rows, h_overlap, h_far):
+def _layout(size, zone, rows, h_overlap, h_far, grading=None):
     from hybrid.coupling.partition import Layout
 
     L = size * D
     z0 = 0.5 * (size - zone) * D
     return Layout(body=((0.0,) * 3, (L,) * 3), zone=((z0,) * 3, (z0 + zone * D,) * 3), d=D,
-                  overlap_rows=rows, h=h_far * D, h_overlap=h_overlap * D)
+                  overlap_rows=rows, h=h_far * D, h_overlap=h_overlap * D,
+                  grading=None if grading is None else grading * D)
 
 
 def _bump(X, centre, width):
@@ -76,7 +83,7 @@ def _set_velocities(system, centre, width):
 
 
 def one(kind, size, zone, rows, h_overlap, h_far, width, duration, dt, repeat=5,
-        threads=0) -> dict:
+        threads=0, grading=None) -> dict:
     """One variant in this process: build, impulse, ``duration`` seconds of steps of ``dt``
     (0: the hybrid's own, 0.9 of its stable step); the probe's x velocity.
 
@@ -88,7 +95,7 @@ def one(kind, size, zone, rows, h_overlap, h_far, width, duration, dt, repeat=5,
 
     if threads:
         numba.set_num_threads(int(threads))
-    lay = _layout(size, zone, rows, h_overlap, h_far)
+    lay = _layout(size, zone, rows, h_overlap, h_far, grading)
     centre = np.asarray(lay.zone, float).mean(axis=0)
     t0 = time.perf_counter()
     out = {"kind": kind, "threads": numba.get_num_threads()}
@@ -156,7 +163,8 @@ def one(kind, size, zone, rows, h_overlap, h_far, width, duration, dt, repeat=5,
 def _child(kind, size, args, duration, dt) -> dict:
     cmd = [sys.executable, "-m", "hybrid.benchmarks.hybrid", kind, str(size), str(args.zone),
            str(args.rows), str(args.h_overlap), str(args.h_far), str(args.width),
-           repr(duration), repr(dt), str(args.repeat), str(args.threads)]
+           repr(duration), repr(dt), str(args.repeat), str(args.threads),
+           repr(args.grading or 0.0)]
     res = subprocess.run(cmd, capture_output=True, text=True)
     if res.returncode:
         raise RuntimeError(f"bench hybrid: the {kind} run of size {size} failed:\n{res.stderr[-2000:]}")
@@ -173,12 +181,29 @@ def run(args) -> int:
     vP = np.sqrt((_material().K + 4 * _material().G / 3) / _material().rho)
     # the smallest block's half size out and back to the probe: no far-boundary echo
     duration = args.duration or 0.9 * min(sizes) * D / vP
+    # compile both variants' kernels first: numba optimises freshly compiled and cached code
+    # differently, and under fastmath reassociation a cold process's steps differ from a warm
+    # one's at round-off (measured 1.7e-17 m/s on the probe), which the rounds would refuse
+    for kind in ("hybrid", "full"):
+        _child(kind, min(sizes), args, 1e-15, 0.0 if kind == "hybrid" else 1e-9)
     rows = []
     for size in sizes:
         hyb = _child("hybrid", size, args, duration, 0.0)     # its own step, then the same
         full = _child("full", size, args, duration, hyb["dt"])
+        for r in range(1, max(1, args.rounds)):   # alternate the order: F H, H F, ...
+            order = ("full", "hybrid") if r % 2 else ("hybrid", "full")
+            for kind in order:
+                more = _child(kind, size, args, duration, hyb["dt"] if kind == "full" else 0.0)
+                into = full if kind == "full" else hyb
+                into["wall_runs_s"] = into["wall_runs_s"] + more["wall_runs_s"]
+                into["peak_rss_mb"] = max(into["peak_rss_mb"], more["peak_rss_mb"])
+                if not np.array_equal(into["series"], more["series"]):
+                    raise RuntimeError(f"bench hybrid: the {kind} run of size {size} differs "
+                                       "between processes")
+        for v in (full, hyb):
+            v["wall_s"] = float(np.median(v["wall_runs_s"]))
         a, b = np.array(full["series"]), np.array(hyb["series"])
-        lay = _layout(size, args.zone, args.rows, args.h_overlap, args.h_far)
+        lay = _layout(size, args.zone, args.rows, args.h_overlap, args.h_far, args.grading)
         rows.append({"size": size, "block_volume_over_zone": lay.volume_ratio(),
                      "automata_full": full["automata"], "automata_hybrid": hyb["automata"],
                      "fem_cells": hyb["fem_cells"], "tied": hyb["tied"], "steps": len(a),
@@ -204,7 +229,8 @@ def run(args) -> int:
     out = {"zone": args.zone, "overlap_rows": args.rows, "repeat": args.repeat,
            "threads": full["threads"],
            "h_overlap_d": args.h_overlap,
-           "h_far_d": args.h_far, "impulse_width_d": args.width, "duration_s": duration,
+           "h_far_d": args.h_far, "grading_d": args.grading or 2.0 * args.rows,
+           "rounds": args.rounds, "impulse_width_d": args.width, "duration_s": duration,
            "rows": rows}
     if args.json:
         print(json.dumps(out))
@@ -212,6 +238,7 @@ def run(args) -> int:
 
 
 if __name__ == "__main__":
-    kind, size, zone, rows_, h_o, h_f, width, duration, dt, repeat, threads = sys.argv[1:12]
+    kind, size, zone, rows_, h_o, h_f, width, duration, dt, repeat, threads, grading = sys.argv[1:13]
     print(json.dumps(one(kind, int(size), int(zone), int(rows_), float(h_o), float(h_f),
-                         float(width), float(duration), float(dt), int(repeat), int(threads))))
+                         float(width), float(duration), float(dt), int(repeat), int(threads),
+                         float(grading) or None)))

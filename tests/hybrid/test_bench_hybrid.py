@@ -14,7 +14,8 @@ HYBRID = [sys.executable, "-m", "hybrid.cli"]
 
 def test_bench_hybrid_small_block_matches_full_mca():
     res = subprocess.run(HYBRID + ["bench", "hybrid", "--sizes", "24", "--zone", "6", "--rows", "4",
-                                   "--h-far", "2", "--repeat", "2", "--threads", "1", "--json"],
+                                   "--h-far", "2", "--repeat", "2", "--rounds", "2", "--threads", "1",
+                                   "--json"],
                          capture_output=True, text=True, timeout=600)
     assert res.returncode == 0, res.stderr[-2000:]
     out = json.loads(res.stdout.strip().splitlines()[-1])
@@ -24,7 +25,8 @@ def test_bench_hybrid_small_block_matches_full_mca():
                 "peak_rss_hybrid_mb", "coupling_share", "hybrid_split_s_per_step"):
         assert key in row, key
     assert row["automata_full"] == 24 ** 3 and row["automata_hybrid"] == 14 ** 3
-    assert len(row["wall_full_runs_s"]) == len(row["wall_hybrid_runs_s"]) == 2
+    # repeat x rounds timed runs each; the rounds' series were checked equal across processes
+    assert len(row["wall_full_runs_s"]) == len(row["wall_hybrid_runs_s"]) == 4
     # measured 1.227 % (deterministic: same build, same steps)
     assert row["probe_error"] < 0.015
     assert 0.0 < row["coupling_share"] < 1.0

@@ -41,7 +41,7 @@ def test_hybrid_substrate_friction_ratio_equals_the_full_mca_one_sc_small():
 @pytest.mark.parametrize("packing", ["sc", "fcc"])
 def test_hybrid_substrate_friction_ratio_equals_the_full_mca_one(packing):
     """Default scene (3 periods, 12 rows, zone 3); measured SC 0.30186 vs 0.30348 (-0.53 %),
-    FCC: see the FCC_FULL note below."""
+    FCC 0.30111 vs 0.30101 (+0.03 %)."""
     full, hyb = _pair(packing, depth=12)
     assert abs(hyb.ratio / full.ratio - 1) < 0.015
 
