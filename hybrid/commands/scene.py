@@ -43,7 +43,9 @@ def run(args) -> int:
         print(json.dumps(report))
         return 0
     print(report["physics_text"])
-    print(f"scene {scene.info.name}: {report['automata']} automata, {report['pairs']} pairs; "
+    coupled = (f", coupled to {report['fem_cells']} elements through {report['overlap_automata']} "
+               f"tied automata" if "fem_cells" in report else "")
+    print(f"scene {scene.info.name}: {report['automata']} automata, {report['pairs']} pairs{coupled}; "
           f"dt {report['dt_s']:.4g} s ({report['dt_factor']:.3g} of the stable {report['stable_dt_s']:.4g} s); "
           f"{report['steps']} steps; estimated wall time {report['estimated_wall_s']:.0f} s")
     return 0
@@ -55,21 +57,28 @@ def check(scene) -> dict:
 
     from hybrid.scenes.build import build
     b = build(scene)
-    s = b.system
-    steps = int(round(scene.info.duration / s.dt)) + scene.info.preload_steps
+    s, model = b.system, b.model
+    dt = s.dt if model is None else model.step.dt
+    stable = s.stable_dt() if model is None else model.stable_dt()
+    steps = int(round(scene.info.duration / dt)) + scene.info.preload_steps
     trial = 50
     for spec, idx in b.drives:         # as in the run: reaction monitors step one by one
         s.monitor_reaction(f"drive:{spec.name}", idx)
-    s.advance(5)                       # compile / warm-up outside the timing
+    advance = s.advance if model is None else (lambda k: model.advance(k, sample=False))
+    advance(5)                         # compile / warm-up outside the timing
     t0 = time.perf_counter()
-    s.advance(trial)
+    advance(trial)
     per_step = (time.perf_counter() - t0) / trial
-    return {"scene": scene.info.name, "automata": int(s.n), "pairs": int(s.n_pairs),
-            "bodies": {spec.name: int((s.body_of == i).sum()) for i, spec in enumerate(scene.bodies)},
-            "dt_s": s.dt, "stable_dt_s": s.stable_dt(), "dt_factor": s.dt / s.stable_dt(),
-            "steps": steps, "seconds_per_step": per_step,
-            "estimated_wall_s": per_step * steps,
-            "physics": s.physics().as_dict(), "physics_text": s.physics().describe()}
+    out = {"scene": scene.info.name, "automata": int(s.n), "pairs": int(s.n_pairs),
+           "bodies": {name: int((s.body_of == i).sum()) for i, name in enumerate(b.names)},
+           "dt_s": dt, "stable_dt_s": stable, "dt_factor": dt / stable,
+           "steps": steps, "seconds_per_step": per_step,
+           "estimated_wall_s": per_step * steps,
+           "physics": s.physics().as_dict(), "physics_text": s.physics().describe()}
+    if model is not None:
+        out.update(fem_cells=int(model.solver.n_cells), fem_nodes=int(model.solver.n_owned_nodes),
+                   overlap_automata=int(len(model.weights.tied)))
+    return out
 
 
 def _plain(value):

@@ -58,7 +58,7 @@ class HybridModel:
 def build_hybrid(layout: Layout, material, packing: str = "sc", *, rotation: str = "explicit",
                  conditions=(), dt_factor: float = 0.9, ramp: str = "linear",
                  extra_bodies=(), origin=None, system_options=None,
-                 solver_options=None) -> HybridModel:
+                 solver_options=None, group=None, holes=()) -> HybridModel:
     """The coupled model of ``layout`` for one isotropic material.
 
     Args:
@@ -75,14 +75,32 @@ def build_hybrid(layout: Layout, material, packing: str = "sc", *, rotation: str
         origin: a lattice point of the coupled body's packing (m; default: the lattice box's
             lower corner), e.g. to put the automata where a full-MCA body's would be.
         system_options, solver_options: extra keyword arguments of System / ExplicitSolver.
+        group: the coupled body's ``Body.group`` (extra bodies of the same group are bonded
+            to its automata, e.g. a coating on the zone's top face).
+        holes: ``mca.shapes`` removed from the lattice (pores); they must lie in the zone,
+            where there is no continuum to hold their place.
     """
     from fem.explicit import ExplicitSolver, Material as FemMaterial
     from fem.mesh_io import build_mesh
     from mca.system import Body, System
 
     alpha = layout.ramp(ramp)
-    system = System([Body("discrete", layout.lattice_box, material, packing, layout.d,
-                          origin=origin),
+    region = layout.lattice_box
+    if holes:
+        from mca.shapes import Box, Difference
+
+        z_lo, z_hi = (np.asarray(v, float) for v in layout.zone)
+        tol = 1e-9 * float(np.max(z_hi - z_lo))
+        for hole in holes:
+            lo, hi = (np.asarray(v, float) for v in hole.bounds())
+            if np.any(lo < z_lo - tol) or np.any(hi > z_hi + tol):
+                raise InputError(f"coupling: a hole spanning {lo.tolist()} … {hi.tolist()} m "
+                                 f"reaches out of the discrete zone {z_lo.tolist()} … "
+                                 f"{z_hi.tolist()} m (the continuum has no hole there)")
+        region = Difference(Box(*region), *holes)
+    system = System([Body("discrete", region, material, packing, layout.d,
+                          origin=origin if origin is not None or not holes
+                          else tuple(layout.lattice_box[0]), group=group),
                      *extra_bodies], rotation=rotation, **(system_options or {}))
     coupled = system.body_of == 0
     X = system.reference_positions

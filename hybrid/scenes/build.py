@@ -36,6 +36,14 @@ class Built:
     wall_s: float = 0.0
     warnings: list = field(default_factory=list)
     threads: dict = field(default_factory=dict)  # {"on": bool, "why": str}
+    model: object = None                   # hybrid.coupling.HybridModel of an auto body
+    names: list = field(default_factory=list)   # body names in the system's order
+    preload_mass_damping: float = 0.0      # 1/s: the continuum's while the preload damps
+
+    @property
+    def stepper(self):
+        """What advances the scene: the coupled model, or the system itself."""
+        return self.model if self.model is not None else self.system
 
 
 def _lattice_region(shape, d: float):
@@ -66,11 +74,10 @@ def _anchor(shape):
 def _body(scene: Scene, spec):
     from mca.shapes import Difference
     from mca.system import Body
-    if spec.model != "mca":
+    if spec.model == "fem":
         raise SceneError(scene.source, f"bodies.{spec.name}.model",
-                         f"model {spec.model!r} is not available in scene runs yet: only 'mca' "
-                         "bodies are built (the coupled overlap runs through `hybrid lab patch` "
-                         "and `hybrid lab wave-transmission`)")
+                         "model 'fem' is not available in scene runs yet: make the body 'auto' "
+                         "(discrete under its top face, continuum beneath) or 'mca'")
     shape = spec.shape.shape()
     region, origin = _lattice_region(shape, spec.d)
     if spec.pores:
@@ -87,13 +94,23 @@ def build(scene: Scene) -> Built:
     from mca.system import System
     t0 = time.perf_counter()
     fx = scene.effects
-    bodies = [_body(scene, b) for b in scene.bodies]
-    parallel, why = _threads(fx.parallel, bodies)
-    system = System(bodies, rotation=fx.rotation, shear=fx.shear, bending=fx.bending,
-                    contact=fx.contact, parallel=parallel)
-    index = {b.name: i for i, b in enumerate(scene.bodies)}
-    built = Built(system, index, threads={"on": parallel, "why": why})
-    for i, spec in enumerate(scene.bodies):
+    auto = next((b for b in scene.bodies if b.model == "auto"), None)
+    specs = [b for b in scene.bodies if b is auto]  # the coupled body first (build_hybrid)
+    specs += [b for b in scene.bodies if b is not auto]
+    bodies = [_body(scene, b) for b in specs if b is not auto]
+    model = None
+    if auto is None:
+        parallel, why = _threads(fx.parallel, bodies)
+        system = System(bodies, rotation=fx.rotation, shear=fx.shear, bending=fx.bending,
+                        contact=fx.contact, parallel=parallel)
+    else:
+        model, parallel, why = _coupled(scene, auto, bodies)
+        system = model.system
+    index = {b.name: i for i, b in enumerate(specs)}
+    built = Built(system, index, threads={"on": parallel, "why": why}, model=model,
+                  names=[b.name for b in specs],
+                  preload_mass_damping=getattr(model, "preload_mass_damping", 0.0))
+    for i, spec in enumerate(specs):
         if not np.any(system.body_of == i):
             raise SceneError(scene.source, f"bodies.{spec.name}.shape",
                              f"no automaton of size {spec.d:g} m fits in the shape")
@@ -101,10 +118,10 @@ def build(scene: Scene) -> Built:
     for spec in scene.bodies:
         if spec.place is not None:
             _place(system, index[spec.name], index[spec.place.on], spec.place.gap)
-    _check_overlaps(scene, system)
+    _check_overlaps(scene, system, specs)
     _boundaries(scene, built)
     _probes(scene, built)
-    _time_step(scene, system)
+    _time_step(scene, system, model)
     built.wall_s = time.perf_counter() - t0
     return built
 
@@ -140,7 +157,60 @@ def _check_pores(scene, spec, system, i, built) -> None:
                              "the pore removes no automaton (it lies between lattice points)")
 
 
-def _check_overlaps(scene, system) -> None:
+def _coupled(scene, spec, extra):
+    """(HybridModel, parallel, why) of the auto body ``spec`` (its top ``zone_rows`` rows
+    discrete, ``overlap_rows`` rows of overlap beneath, the rest P1 elements of d graded to
+    ``mesh_size``) with the scene's other bodies as extra bodies of automata; the auto body's
+    continuum faces get their fixed/roller/absorbing conditions here."""
+    from fem.bcs import Absorbing, Fixed, Roller
+    from hybrid.coupling.build import build_hybrid
+    from hybrid.coupling.partition import Layout
+    from hybrid.scenes.schema import AUTO_FAR_SIZE
+    from mca.errors import InputError
+    from mca.system import Body
+
+    lo, hi = (np.asarray(v, float) for v in spec.shape.shape().bounds())
+    d = spec.d
+    key = f"bodies.{spec.name}"
+    try:
+        layout = Layout(body=(tuple(lo), tuple(hi)),
+                        zone=((lo[0], lo[1], hi[2] - spec.zone_rows * d), tuple(hi)), d=d,
+                        overlap_rows=spec.overlap_rows, h=spec.mesh_size or AUTO_FAR_SIZE * d,
+                        h_overlap=d)
+    except InputError as err:
+        raise SceneError(scene.source, key, str(err)) from None
+    material = scene.materials[spec.material].material()
+    discrete = Body(spec.name, layout.lattice_box, material, spec.packing, d, group=spec.group)
+    parallel, why = _threads(scene.effects.parallel, [discrete, *extra])
+    conditions = []
+    for b in scene.boundaries:
+        if b.body != spec.name or b.face in ("top", "z-max"):
+            continue                              # the discrete zone's: on the automata
+        face = {"bottom": "z-min"}.get(b.face, b.face)
+        if b.type == "absorbing":
+            conditions.append(Absorbing(face))
+        elif b.components == "xyz":
+            conditions.append(Fixed(face))
+        else:
+            conditions += [Roller(face, _AXIS[c]) for c in b.components]
+    fx = scene.effects
+    try:
+        model = build_hybrid(layout, material, spec.packing, rotation=fx.rotation,
+                             conditions=conditions, extra_bodies=extra,
+                             origin=tuple(lo + 0.5 * d), group=spec.group,
+                             holes=[p.region() for p in spec.pores],
+                             system_options=dict(shear=fx.shear, bending=fx.bending,
+                                                 contact=fx.contact, parallel=parallel))
+    except InputError as err:
+        raise SceneError(scene.source, key, str(err)) from None
+    # preload: mass damping alpha = 2 omega_1, critical for the body's thickness mode
+    # (omega_1 = pi v_P / (2 H), bottom held), as the lab's hybrid sliding rig does
+    vp = np.sqrt((material.K + 4.0 * material.G / 3.0) / material.rho)
+    model.preload_mass_damping = float(np.pi * vp / (hi[2] - lo[2]))
+    return model, parallel, why
+
+
+def _check_overlaps(scene, system, specs) -> None:
     """Bodies that are not bonded (not one group) must not interpenetrate: two such bodies
     whose nearest centres are closer than 0.7 (a_i + a_j) — a contact compressed by more
     than 30 %, beyond the small-strain laws' range (mca.limits) — are refused (a scene
@@ -149,7 +219,6 @@ def _check_overlaps(scene, system) -> None:
 
     from mca.kernels import kinds as KC
     a = system.ktab[system.kind, KC.A]
-    specs = scene.bodies
     for i in range(len(specs)):
         for j in range(i + 1, len(specs)):
             if specs[i].group is not None and specs[i].group == specs[j].group:
@@ -221,13 +290,17 @@ def _probes(scene, built: Built) -> None:
         built.probes[r.name] = int(k)
 
 
-def _time_step(scene, system) -> None:
-    stable = system.stable_dt()
+def _time_step(scene, system, model=None) -> None:
+    stable = system.stable_dt() if model is None else model.stable_dt()
     dt = scene.info.dt
     if dt is not None and dt > stable:
+        what = "this lattice" if model is None else "the coupled model (automata and elements)"
         raise SceneError(scene.source, "scene.dt", f"{dt:g} s is above the stable step "
-                                                   f"{stable:g} s of this lattice")
-    system.set_dt(dt if dt is not None else scene.info.dt_factor * stable)
+                                                   f"{stable:g} s of {what}")
+    dt = dt if dt is not None else scene.info.dt_factor * stable
+    system.set_dt(dt)
+    if model is not None:
+        model.step.dt = float(dt)
 
 
 def drive_velocity(spec, t: float) -> np.ndarray:

@@ -159,7 +159,7 @@ def _plots(run, records) -> list:
         v = np.asarray(spec.velocity, float)
         track = (tuple(low), tuple(low + v * scene.info.duration))
         break
-    names = [b.name for b in scene.bodies]
+    names = run.built.names
     plot_sample(run.folder / "sample.png", s.reference_positions, s.body_of, names, pores, track)
     out.append("sample.png")
     return out
@@ -169,6 +169,7 @@ def _summary(run, records, analyses, wall_total) -> dict:
     s, scene = run.system, run.scene
     energy = records["energy"]
     scale = max(float(np.max(np.abs(energy[:, 1]) + np.abs(energy[:, 2]))), abs(float(energy[-1, 5])), 1e-300)
+    stable = s.stable_dt() if run.model is None else run.model.stable_dt()
     record_stats = {}
     for r in scene.records:
         arr = records[r.name]
@@ -188,12 +189,13 @@ def _summary(run, records, analyses, wall_total) -> dict:
     summary = {
         "scene": scene.info.name, "description": scene.info.description, "source": scene.source,
         "scene_hash": scene.hash(), "overrides": run.overrides,
-        "physics": s.physics().as_dict(), "threads": run.built.threads,
+        "physics": _physics(run), "threads": run.built.threads,
         "sizes": {"automata": int(s.n), "pairs": int(s.n_pairs),
-                  "bodies": {b.name: int(np.count_nonzero(s.body_of == i)) for i, b in enumerate(scene.bodies)},
-                  "fem_cells": 0, "fem_dofs": 0, "overlap_automata": 0},
-        "time_step": {"dt_s": float(run.dt), "stable_dt_s": float(s.stable_dt()),
-                      "dt_factor": float(run.dt / s.stable_dt()), "substeps": 1,
+                  "bodies": {name: int(np.count_nonzero(s.body_of == i))
+                             for i, name in enumerate(run.built.names)},
+                  **_coupled_sizes(run.model)},
+        "time_step": {"dt_s": float(run.dt), "stable_dt_s": float(stable),
+                      "dt_factor": float(run.dt / stable), "substeps": 1,
                       "preload_steps": scene.info.preload_steps, "run_steps": int(run.run_step),
                       "summary": s.time_step_summary()},
         "simulated_time_s": float(energy[-1, 0] - energy[0, 0]),
@@ -217,3 +219,31 @@ def _summary(run, records, analyses, wall_total) -> dict:
             summary["pore_period_estimate_m"] = entry["pore_period_estimate_m"]
             summary["pore_period_uncertainty_m"] = entry["pore_period_uncertainty_m"]
     return summary
+
+
+def _coupled_sizes(model) -> dict:
+    """FEM cells, dofs, overlap (tied) automata and nodes of an auto body's coupled model."""
+    if model is None:
+        return {"fem_cells": 0, "fem_dofs": 0, "overlap_automata": 0, "overlap_nodes": 0}
+    return {"fem_cells": int(model.solver.n_cells), "fem_dofs": int(3 * model.solver.n_owned_nodes),
+            "overlap_automata": int(len(model.weights.tied)),
+            "overlap_nodes": int(len(model.overlap_nodes))}
+
+
+def _physics(run) -> dict:
+    """The automata's physics record, and for an auto body how it is coupled and why."""
+    out = run.system.physics().as_dict()
+    model = run.model
+    if model is not None:
+        lay = model.layout
+        auto = next(b for b in run.scene.bodies if b.model == "auto")
+        out["coupling"] = {
+            "on": True, "body": auto.name,
+            "why": (f"body {auto.name!r} is model 'auto': automata in its top {auto.zone_rows} "
+                    f"rows (the sliding surface and its pores), P1 elements beneath, tied through "
+                    f"{lay.overlap_rows} overlap rows"),
+            "scheme": "bridging domain: alpha-weighted masses and forces, exact velocity ties "
+                      "(Lagrange multipliers) every step, one step for both sides",
+            "element_size_overlap_m": float(lay.element_size), "element_size_far_m": float(lay.h),
+            "max_tie_residual_relative": float(model.step.max_residual)}
+    return out

@@ -62,7 +62,8 @@ class SceneRun:
         self.built = build(scene)
         self.timing["build"] = time.perf_counter() - t0
         self.system = self.built.system
-        self.dt = self.system.dt
+        self.model = self.built.model          # the coupled model of an auto body, or None
+        self.dt = self.system.dt if self.model is None else self.model.step.dt
         self.n_steps = int(round(scene.info.duration / self.dt))
         self.phase = "preload" if scene.info.preload_steps else "run"
         self.run_step = 0                      # steps of the run phase done
@@ -75,6 +76,9 @@ class SceneRun:
         self.x_start = None
         self._work = {}                        # drive -> (rows booked, work J)
         self.warnings = list(self.built.warnings)
+        if self.model is not None and scene.info.snapshot_interval > 0:
+            self.warnings.append("snapshots hold the automata only: the continuum's field is "
+                                 "not written yet")
         self._stop = False
 
     # ------------------------------------------------------------------ phases
@@ -97,12 +101,33 @@ class SceneRun:
         self._stop = True
 
     def _preload(self) -> None:
-        s, info = self.system, self.scene.info
-        s.set_damping(info.preload_damping, compiled=True)
-        s.advance(info.preload_steps)
-        s.set_damping(0.0, compiled=True)
-        s.stop()
+        info = self.scene.info
+        self._set_damping(info.preload_damping)
+        self._advance(info.preload_steps)
+        self._set_damping(0.0)
+        self._stop_motion()
         self._start_run()
+
+    def _advance(self, k: int) -> None:
+        if self.model is None:
+            self.system.advance(k)
+        else:                    # the last step samples the energies (product form, t_n)
+            self.model.advance(k, sample=True)
+
+    def _set_damping(self, c: float) -> None:
+        """Local damping ``c`` of the automata; the continuum of an auto body gets mass
+        damping critical for its thickness mode (hybrid.scenes.build) while c > 0."""
+        self.system.set_damping(c, compiled=True)
+        if self.model is not None:
+            self.model.solver.set_mass_damping(self.built.preload_mass_damping if c > 0 else 0.0)
+
+    def _stop_motion(self) -> None:
+        self.system.stop()
+        if self.model is not None:
+            st = self.model.solver.state()
+            st["v"][:] = 0.0
+            st["v_old"][:] = 0.0
+            self.model.solver.set_state(st)
 
     def _start_run(self) -> None:
         """Drives at their velocities, monitors on, the energy scale at the start."""
@@ -121,7 +146,7 @@ class SceneRun:
         self.phase = "run"
         self.t_start = self._time()
         self.x_start = s.positions.copy()      # the applied loads' work is F·(x − x_start)
-        self._record_energy()
+        self._record_energy(current=True)
 
     def _time(self) -> float:
         return float(self.system.t)
@@ -138,13 +163,13 @@ class SceneRun:
         try:
             while True:
                 remaining = info.duration - (self._time() - self.t_start)
-                if remaining < 0.5 * s.dt:
+                if remaining < 0.5 * self.dt:
                     break
-                k = min(info.chunk_steps, max(1, int(np.ceil(remaining / s.dt - 0.5))))
+                k = min(info.chunk_steps, max(1, int(np.ceil(remaining / self.dt - 0.5))))
                 if pulsed:
                     self._advance_pulsed(k, pulsed)
                 else:
-                    s.advance(k)
+                    self._advance(k)
                 self.run_step += k
                 self._after_chunk()
                 chunks_done += 1
@@ -167,7 +192,7 @@ class SceneRun:
             for spec, idx in pulsed:
                 comps = tuple("xyz".index(c) for c in spec.components)
                 s.prescribe_velocity(idx, drive_velocity(spec, t), components=comps, set_current=False)
-            s.advance(1)
+            self._advance(1)
 
     def _bar(self):
         """tqdm on a terminal (steps, steps/s, ETA, simulated time); a plain line about every
@@ -221,8 +246,45 @@ class SceneRun:
             return 0.0
         return float(np.sum(s.f_ext * (s.positions - self.x_start)))
 
-    def _record_energy(self) -> None:
-        e = self.system.energies()
+    def energies(self, current: bool = False) -> dict:
+        """kinetic, elastic, dissipated, fracture, total (J): the automata's, plus for an
+        auto body the continuum's, each weighted by its side of the overlap (alpha, 1 - alpha)
+        and sampled at the start t_n of the chunk's last step in the coupled model's product
+        form (hybrid.coupling.sides); dashpots and damping of the continuum count as
+        dissipated. Not booked: what the ties absorb of the lattice-scale motion the
+        continuum cannot follow (its projection out at the ties); after a 100 m/s impact
+        that is 5 % of the energy in 100 ps, and ½ Δvᵀ M̃ Δv of the corrections does not
+        book it (0.9 of the loss there, 3.8 times it under a sliding contact)."""
+        if self.model is None:
+            return self.system.energies()
+        from mca.errors import InputError
+        st = self.model.step
+        try:
+            if current:
+                raise InputError("")
+            d, c = st.discrete.energies(), st.continuum.energies()
+        except InputError:
+            # the state as it is (the start of the run: a drive just set a body moving, the
+            # preload just stopped everything): automata now, continuum at its last level
+            f = self.model.solver
+            e = dict(self.system.energies())
+            v = f.state()["v"]
+            e["kinetic"] += 0.5 * float(np.sum(f.m * v * v))
+            if f.step:
+                fe = f.energies()
+                e["elastic"] += fe["stored_elastic"]
+                e["dissipated"] += fe["dissipated"]
+            e["total"] = e["kinetic"] + e["elastic"]
+            return e
+        e = dict(d)
+        e["kinetic"] = d["kinetic"] + c["kinetic"]
+        e["elastic"] = d["elastic"] + c["stored_elastic"]
+        e["dissipated"] = d["dissipated"] + c["dissipated"]
+        e["total"] = e["kinetic"] + e["elastic"]
+        return e
+
+    def _record_energy(self, current: bool = False) -> None:
+        e = self.energies(current)
         total = e["total"] + e["dissipated"] + e["fracture"]
         w = self.drive_work() + self.load_work()
         if self.e_start is None:
@@ -286,10 +348,18 @@ class SceneRun:
             shutil.rmtree(new)
         new.mkdir()
         self.system.save_checkpoint(new / "system.npz")
+        coupled = None
+        if self.model is not None:
+            from fem.state_io import save_state
+            save_state(self.model.solver, new / "continuum.npz")
+            st = self.model.step
+            coupled = {"t": st.t, "step_count": st.step_count, "dt": st.dt,
+                       "max_residual": st.max_residual}
         state = {"phase": self.phase, "run_step": self.run_step, "t_start": self.t_start,
                  "e_start": self.e_start, "work": self._work, "next_snapshot": self.next_snapshot,
                  "timing": self.timing, "warnings": self.warnings, "scene_hash": self.scene.hash(),
-                 "snapshot_times": None if self.snapshots is None else self.snapshots.times}
+                 "snapshot_times": None if self.snapshots is None else self.snapshots.times,
+                 "coupled": coupled}
         np.savez(new / "records.npz", energy=np.array(self.energy_rows).reshape(-1, 7),
                  x_start=np.zeros((0, 3)) if self.x_start is None else self.x_start,
                  **{f"probe:{k}": np.array(v).reshape(-1, 7) for k, v in self.probe_rows.items()})
@@ -313,6 +383,16 @@ class SceneRun:
                              "(scene hash differs: the file or the --set overrides changed)")
         self.system.load_checkpoint(folder / "system.npz")
         self.dt = self.system.dt
+        if self.model is not None:
+            from fem.state_io import load_state
+            if not state.get("coupled"):
+                raise SceneError(str(self.folder), "--resume", "the checkpoint holds no coupled "
+                                 "state (written by a run without an auto body)")
+            load_state(self.model.solver, folder / "continuum.npz")
+            st, c = self.model.step, state["coupled"]
+            st.t, st.step_count, st.dt, st.max_residual = (c["t"], int(c["step_count"]), c["dt"],
+                                                           c["max_residual"])
+            self.dt = st.dt
         with np.load(folder / "records.npz") as rec:
             self.energy_rows = rec["energy"].tolist()
             self.x_start = rec["x_start"] if len(rec["x_start"]) else None

@@ -104,11 +104,13 @@ class BodySpec:
     model: str
     packing: str
     d: float
-    mesh_size: float | None
+    mesh_size: float | None    # auto: element size far from the overlap (m; default 2 d)
     group: str | None
     pores: tuple               # PoreSpec, ...
     place: PlaceSpec | None
     velocity: tuple            # initial velocity, m/s
+    zone_rows: int | None = None      # auto: automaton rows of the discrete zone under the top
+    overlap_rows: int | None = None   # auto: automaton rows of the overlap beneath the zone
 
 
 @dataclass(frozen=True)
@@ -204,6 +206,10 @@ def parse_scene(data: dict, source: str) -> Scene:
         raise top.error("bodies", "at least one [[bodies]] table is needed")
     _unique([b.name for b in bodies], top, "bodies", "name")
     names = {b.name: b for b in bodies}
+    auto = [b.name for b in bodies if b.model == "auto"]
+    if len(auto) > 1:
+        raise top.error("bodies", f"bodies {', '.join(map(repr, auto))} are of model 'auto': "
+                                  "one coupled body per scene")
     for t, b in zip(top.tables("bodies"), bodies):
         if b.place is not None and b.place.on not in names:
             raise t.error("place.on", _unknown("body", b.place.on, names))
@@ -340,7 +346,7 @@ def _body(t: Table, materials: dict) -> BodySpec:
     d = t.number("d", lo=0.0, hi=1.0, lo_open=True, unit="m")
     lo, hi = (np.asarray(v) for v in shape.shape().bounds())
     thinnest = float(np.min(hi - lo))
-    if thinnest < MIN_AUTOMATA_ACROSS * d:
+    if thinnest < MIN_AUTOMATA_ACROSS * d * (1 - 1e-9):   # 30e-9 - 21e-9 < 9e-9 in floats
         raise t.error("d", f"automaton size {d:g} m leaves fewer than {MIN_AUTOMATA_ACROSS} "
                            f"automata across the body (its thinnest extent is {thinnest:g} m)")
     pores = tuple(_pore(p, lo, hi, d) for p in t.tables("pores"))
@@ -354,9 +360,46 @@ def _body(t: Table, materials: dict) -> BodySpec:
         packing=t.string("packing", "sc", choices=PACKINGS), d=d,
         mesh_size=t.number("mesh_size", None, lo=0.0, lo_open=True, unit="m"),
         group=t.string("group", None), pores=pores, place=place,
-        velocity=t.vector("velocity", (0.0, 0.0, 0.0), unit="m/s"))
+        velocity=t.vector("velocity", (0.0, 0.0, 0.0), unit="m/s"),
+        **_auto_keys(t, model, shape, d, pores))
     t.close()
     return body
+
+
+AUTO_OVERLAP_ROWS = 4        # default overlap of an auto body (bench hybrid: 0.9 % probe error)
+AUTO_FAR_SIZE = 2.0          # default far-field element size of an auto body (d)
+
+
+def _auto_keys(t: Table, model: str, shape, d: float, pores) -> dict:
+    """``zone_rows``/``overlap_rows`` of a body of model 'auto' (refused on other models).
+
+    An auto body is a box, discrete in a slab under its top face (``zone_rows`` rows of
+    automata: the sliding surface and every pore of the body lie there), tied through
+    ``overlap_rows`` rows beneath to a continuum that fills the rest (hybrid.coupling).
+    Default zone: the deepest pore's bottom plus two rows, at least two rows."""
+    if model != "auto":
+        for key in ("zone_rows", "overlap_rows"):
+            if t.has(key):
+                raise t.error(key, f"only for a body of model 'auto' (this one is {model!r})")
+        return {}
+    if shape.kind != "box":
+        raise t.error("model", f"a body of model 'auto' must be a box (its discrete zone is a "
+                               f"slab under the top face), got a {shape.kind}")
+    lo, hi = (np.asarray(v) for v in shape.shape().bounds())
+    rows_total = int(round((hi[2] - lo[2]) / d))
+    deepest = max((hi[2] - p.region().bounds()[0][2] for p in pores), default=0.0)
+    need = int(np.ceil(deepest / d - 1e-9))
+    zone = t.integer("zone_rows", max(2, need + 2), lo=1)
+    overlap = t.integer("overlap_rows", AUTO_OVERLAP_ROWS, lo=2)
+    if zone < need:
+        raise t.error("zone_rows", f"{zone} rows ({zone * d:g} m) do not reach the deepest pore "
+                                   f"{deepest:g} m under the top face: pores must lie in the "
+                                   f"discrete zone (at least {need} rows)")
+    if zone + overlap >= rows_total:
+        raise t.error("zone_rows", f"{zone} zone and {overlap} overlap rows of d = {d:g} m fill "
+                                   f"the body's {hi[2] - lo[2]:g} m height: no continuum left "
+                                   "beneath (make the body deeper, or the model 'mca')")
+    return {"zone_rows": zone, "overlap_rows": overlap}
 
 
 def _pore(t: Table, body_lo, body_hi, d: float) -> PoreSpec:
@@ -411,9 +454,25 @@ def _boundary(t: Table, bodies: dict) -> BoundarySpec:
     if kind == "absorbing" and bodies[body].model == "mca":
         raise t.error("type", f"absorbing faces need a continuum body; body {body!r} is "
                               "model 'mca' (make it 'fem' or 'auto', or fix the face)")
+    if bodies[body].model == "auto":
+        _auto_face(t, body, face, kind)
     start = t.boolean("start_moving", kind == "velocity")
     t.close()
     return BoundarySpec(name, body, face, kind, velocity, components or "", pulse, pressure, start)
+
+
+def _auto_face(t: Table, body: str, face: str, kind: str) -> None:
+    """What a face of an auto body can carry: its top is the discrete zone's (automata:
+    any type but absorbing), its bottom the continuum's (fixed, roller, absorbing), its sides
+    span both (absorbing only, on the continuum's part; the zone's part stays free)."""
+    part = {"top": "zone", "z-max": "zone", "bottom": "continuum", "z-min": "continuum"}.get(face, "sides")
+    allowed = {"zone": ("fixed", "roller", "velocity", "pressure"),
+               "continuum": ("fixed", "roller", "absorbing"), "sides": ("absorbing",)}[part]
+    if kind not in allowed:
+        where = {"zone": "the discrete zone's (automata)", "continuum": "the continuum's",
+                 "sides": "shared by the discrete zone and the continuum"}[part]
+        raise t.error("type", f"face {face!r} of the auto body {body!r} is {where}: it takes "
+                              f"{', '.join(map(repr, allowed))}, not {kind!r}")
 
 
 def _effects(t: Table) -> EffectsSpec:

@@ -1,0 +1,144 @@
+"""Scenes with a body of model 'auto' (issue: scenes; the coupling issue's "coupled scene"):
+the body is discrete in a slab under its top face and continuum beneath, tied through an
+overlap (hybrid.coupling). Reproduces: the friction force of a small tribo scene equals the
+one of the same scene with the body of automata throughout (the reference, an independent
+computation); a resumed coupled run is bit-identical to an uninterrupted one; each way an
+auto body can be mis-specified gives one message naming the key."""
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import tomllib
+
+import numpy as np
+import pytest
+
+from hybrid.scenes.reader import SceneError
+from hybrid.scenes.runner import Interrupted, SceneRun
+from hybrid.scenes.schema import parse_scene
+from tests.hybrid.test_scenes_validation import BASE
+
+
+def _text(model="auto", duration=2e-10, chunk=40, auto_keys="overlap_rows = 2\nmesh_size = 6e-9\n"):
+    """BASE with a 7-row steel base (auto: 2 zone rows, 2 overlap rows, 3 rows of elements
+    graded from d to 2 d, bottom fixed), the coating (with its pores) and the cone above."""
+    t = BASE.replace("duration = 1e-10\n", f"duration = {duration!r}\npreload_steps = 60\n"
+                     f"chunk_steps = {chunk}\ncheckpoint_every = 1000\n")
+    t = t.replace('hi = [30e-9, 15e-9, 9e-9] }\nmaterial = "steel"\n',
+                  f'hi = [30e-9, 15e-9, 21e-9] }}\nmaterial = "steel"\nmodel = "{model}"\n'
+                  + (auto_keys if model == "auto" else ""))
+    t = t.replace("lo = [0.0, 0.0, 9e-9], hi = [30e-9, 15e-9, 18e-9]",
+                  "lo = [0.0, 0.0, 21e-9], hi = [30e-9, 15e-9, 30e-9]")
+    t = t.replace("lo = [6e-9, 0.0, 12e-9], hi = [12e-9, 15e-9, 15e-9]",
+                  "lo = [6e-9, 0.0, 24e-9], hi = [12e-9, 15e-9, 27e-9]")
+    t = t.replace("base_center = [9e-9, 7.5e-9, 30e-9]", "base_center = [9e-9, 7.5e-9, 42e-9]")
+    return t + "\n[effects]\nparallel = false\n"
+
+
+def _scene(text):
+    return parse_scene(tomllib.loads(text), "mini.toml")
+
+
+def _run(scene, folder):
+    folder.mkdir()
+    run = SceneRun(scene, folder)
+    return run, run.execute()
+
+
+def test_auto_base_gives_the_friction_of_the_all_automata_base(tmp_path):
+    """200 ps of sliding at 5 m/s. Measured: mean F_x hybrid/full − 1 = −0.06 %, mean F_z
+    +0.31 %; the hybrid's energy balance −4.4 % of the drive's work (the ties absorb the
+    lattice-scale vibration the continuum cannot carry; full MCA: +0.04 %)."""
+    hyb, rh = _run(_scene(_text("auto")), tmp_path / "auto")
+    full, rf = _run(_scene(_text("mca")), tmp_path / "mca")
+    assert hyb.model is not None and full.model is None
+    assert hyb.system.n < full.system.n                      # 349 vs 499 automata
+    for c in (1, 3):                                          # x (friction), z (normal)
+        ratio = rh["friction"][:, c].mean() / rf["friction"][:, c].mean()
+        assert abs(ratio - 1) < 0.01, (c, ratio)
+    e = rh["energy"]
+    share = e[-1, 6] / e[-1, 5]                               # balance / drive work
+    assert -0.1 < share < 0.005, share                        # absorbed, never created
+
+
+def _state(run):
+    s, f = run.system, run.model.solver.state()
+    return [s.positions.copy(), s.half_step_velocities.copy(), s.angular_velocities.copy(),
+            s.history.copy(), f["u"], f["v"], f["sigma"]]
+
+
+def test_interrupted_auto_run_resumes_bit_identically(tmp_path, monkeypatch):
+    """As the MCA-only test (test_scenes_run.py) with the continuum's state and the coupled
+    step's clock in the checkpoint: a real SIGINT after chunk 3, then --resume."""
+    scene = _scene(_text(duration=6e-11))
+    ref, ref_rec = _run(scene, tmp_path / "ref")
+    (tmp_path / "cut").mkdir()
+    cut = SceneRun(scene, tmp_path / "cut")
+    original = SceneRun._after_chunk
+    calls = {"n": 0}
+
+    def after_chunk(self):
+        original(self)
+        calls["n"] += 1
+        if calls["n"] == 3:
+            os.kill(os.getpid(), signal.SIGINT)
+    monkeypatch.setattr(SceneRun, "_after_chunk", after_chunk)
+    with pytest.raises(Interrupted):
+        cut.execute()
+    monkeypatch.setattr(SceneRun, "_after_chunk", original)
+    assert (tmp_path / "cut" / "checkpoint" / "continuum.npz").is_file()
+    resumed = SceneRun(scene, tmp_path / "cut")
+    resumed.load_checkpoint()
+    rec = resumed.execute()
+    assert resumed.run_step == ref.run_step and resumed.model.step.step_count == ref.model.step.step_count
+    for a, b in zip(_state(ref), _state(resumed)):
+        assert np.array_equal(a, b)
+    for key in rec:
+        assert np.array_equal(rec[key], ref_rec[key]), key
+
+
+BAD = [
+    # (replace, by, key, message)
+    ('model = "auto"\n', 'model = "auto"\nzone_rows = 5\n', "bodies[0].zone_rows",
+     "no continuum left"),
+    ("overlap_rows = 2\n", "overlap_rows = 1\n", "bodies[0].overlap_rows", "must be in [2"),
+    ('name = "coating"\n', 'name = "coating"\nzone_rows = 2\n', "bodies[1].zone_rows",
+     "only for a body of model 'auto'"),
+    ('name = "tip"\n', 'name = "tip"\nmodel = "auto"\n', "bodies[2].model", "must be a box"),
+    ('[[boundaries]]\nname = "base"', '[[bodies]]\nname = "extra"\nshape = { type = "box", '
+     'lo = [100e-9, 0.0, 0.0], hi = [130e-9, 15e-9, 30e-9] }\nmaterial = "steel"\nmodel = "auto"\n'
+     'd = 3e-9\n[[boundaries]]\nname = "base"', "bodies", "one coupled body"),
+    ('face = "bottom"\ntype = "fixed"', 'face = "x-min"\ntype = "fixed"', "boundaries[0].type",
+     "takes 'absorbing', not 'fixed'"),
+    ('face = "bottom"\ntype = "fixed"', 'face = "bottom"\ntype = "pressure"\npressure = 1e6',
+     "boundaries[0].type", "the continuum's"),
+    ('group = "sample"\n[[bodies]]\nname = "coating"', 'group = "sample"\nzone_rows = 1\n'
+     '[[bodies.pores]]\nshape = { type = "box", lo = [3e-9, 0.0, 12e-9], hi = [9e-9, 15e-9, 15e-9] }'
+     '\n[[bodies]]\nname = "coating"', "bodies[0].zone_rows",
+     "do not reach the deepest pore"),
+]
+
+
+@pytest.mark.parametrize("old, new, key, message", BAD)
+def test_a_misspecified_auto_body_is_refused_naming_the_key(old, new, key, message):
+    text = _text()
+    assert old in text
+    with pytest.raises(SceneError) as err:
+        _scene(text.replace(old, new, 1))
+    assert err.value.key == key and message in err.value.reason, str(err.value)
+
+
+@pytest.mark.parametrize("old, new, message", [
+    ("mesh_size = 6e-9", "mesh_size = 1e-9", "finer than the overlap"),
+    ('model = "auto"', 'model = "fem"', "model 'fem' is not available"),
+])
+def test_build_refuses_what_only_the_layout_shows_with_exit_2(tmp_path, old, new, message):
+    path = tmp_path / "bad.toml"
+    path.write_text(_text().replace("overlap_rows = 2\n", "overlap_rows = 2\n" if "fem" not in new
+                                    else "").replace(old, new))
+    res = subprocess.run([sys.executable, "-m", "hybrid.cli", "scene", "check", str(path)],
+                         capture_output=True, text=True, timeout=300)
+    assert res.returncode == 2, res.stderr[-1500:]
+    assert "bad.toml: bodies.substrate" in res.stderr and message in res.stderr, res.stderr[-800:]
