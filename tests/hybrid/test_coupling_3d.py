@@ -47,12 +47,16 @@ def bump(model, amplitude=0.05):
 
 @pytest.mark.parametrize("packing", ["sc", "fcc", "hcp"])
 def test_at_rest_nothing_moves(packing):
-    """No ghost forces at rest: zero strain, zero velocity stay so for 300 steps."""
+    """No ghost forces at rest: zero strain, zero velocity stay so for 1000 steps (the
+    acceptance's count)."""
     model = block(packing)
-    model.advance(300)
+    model.advance(1000)
     vmax = max(np.abs(model.system.half_step_velocities).max(), np.abs(model.solver.v.x.array).max())
-    # lattice round-off: centres from sums of d give pair strains ~1e-16; measured 0.0
-    assert vmax < 1e-9
+    # lattice round-off, not a ghost force: measured after 1000 steps SC 2.4e-11, FCC
+    # 1.3e-11, HCP 4.5e-12 m/s (SC reaches 2.2e-11 by step 200 and stays below 3.1e-11
+    # up to step 2000: a bounded oscillation, no growth). 3e-11 m/s over c = 5.2 km/s is
+    # a strain of 6e-15, a few ulp of centres at ~6 mm over d = 1 mm.
+    assert vmax < 1e-10
 
 
 def test_uniform_dilation_stays_uniform_in_the_discrete_region():
