@@ -22,6 +22,14 @@ the bench block's 6502 overlap nodes 0.73 M factor entries against 1.70 M with t
 column ordering, a solve 3.1× faster) and reused every step, one solve per step for every
 component that shares the factorisation. A prescribed continuum dof (1/M̃ = 0) is not corrected: its column drops out.
 
+The per-step passes run in compiled loops (``tie_kernels``) over L and 1/D of the factors
+(P K Pᵀ = L D Lᵀ: SuperLU's U of this symmetric positive definite system without pivoting
+is D Lᵀ, so half the factor is read); ``solve_reference`` is the same solve with scipy's
+products and SuperLU's triangular solves, the reference the loops are tested against. On
+the bench block (3096 tied automata, 3447 nodes) a solve takes 0.36 ms against the
+reference's 0.57-0.75 ms alone, and inside the coupled step (caches cold after both
+sides' steps) 0.61 ms against about 1.2 ms.
+
 A lumped (row-sum) operator is not offered: design/coupling.md measured it dissipative
 and not patch-test exact.
 """
@@ -31,6 +39,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from hybrid.coupling import tie_kernels as kernels
 from mca.errors import InputError
 
 
@@ -62,6 +71,7 @@ class VelocityTie:
                              "(0 only on prescribed components)")
         held = self.inv_a == 0
         self._held = held if held.any() else None
+        self._held_k = held if held.any() else np.zeros((0, 3), dtype=np.bool_)
         rows = np.asarray(self.N.sum(axis=1)).ravel()
         if n_a and np.max(np.abs(rows - 1.0)) > 1e-9:
             raise InputError(f"coupling: interpolation rows must sum to 1 (worst "
@@ -69,6 +79,10 @@ class VelocityTie:
         self.mass_a = np.divide(1.0, self.inv_a, out=np.zeros_like(self.inv_a),
                                 where=self.inv_a > 0)      # a held row drops out: mass 0
         self._solvers = self._factorise()
+        self._factors = [self._compiled_factors(*sv) for sv in self._solvers if sv[1] is not None]
+        self._work = np.zeros((n_I, 3))
+        self._one_factor_for_all = (len(self._factors) == 1 and len(self._factors[0][5]) == n_I
+                                    and len(self._factors[0][6]) == 3)
         self._g = np.zeros((n_a, 3))
         self._p = np.zeros((n_I, 3))
         self.dv_a = np.zeros((n_a, 3))
@@ -97,6 +111,25 @@ class VelocityTie:
         # one entry per factorisation: (free nodes, LU, its components, all nodes free)
         return list({id(v): v for v in solvers}.values())
 
+    @staticmethod
+    def _compiled_factors(free, lu, comps, every):
+        """The arrays ``tie_kernels.ldl_solve`` takes for one factorisation: SuperLU's
+        P A Pᵀ = L U of the symmetric positive definite nodal system with diagonal pivots
+        (symmetric mode, threshold 0) has U = D Lᵀ; only L's strict lower part and 1/D
+        are kept."""
+        L, U = lu.L.tocsc(), lu.U.tocsc()
+        d = U.diagonal()
+        strict = sp.tril(L, k=-1, format="csc")
+        strict.sort_indices()
+        gap = abs(U - sp.diags(d) @ L.T).max() if L.nnz else 0.0
+        if not np.array_equal(lu.perm_r, lu.perm_c) or gap > 1e-12 * abs(U).max() \
+                or np.any(d <= 0):
+            raise RuntimeError("coupling: the nodal system's factors are not L D Lᵀ of a "
+                               "positive definite matrix")
+        return (strict.indptr, strict.indices, strict.data, 1.0 / d,
+                np.ascontiguousarray(lu.perm_r), np.ascontiguousarray(free, dtype=np.int64),
+                np.asarray(comps, dtype=np.int64))
+
     def residual(self, v_a: np.ndarray, v_I: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         """g = v_a − N v_I, (n_a, 3) (m/s)."""
         out = self._g if out is None else out
@@ -111,20 +144,38 @@ class VelocityTie:
 
         Returns views of internal buffers (valid until the next call).
         """
-        g = self.residual(v_a, v_I)
-        self._p[:] = self.NT @ (self.mass_a * g)
-        self.dv_I[:] = 0.0
+        N, NT, g = self.N, self.NT, self._g
+        v_a = np.ascontiguousarray(v_a, dtype=float)
+        v_I = np.ascontiguousarray(v_I, dtype=float)
+        kernels.residual(N.indptr, N.indices, N.data, v_a, v_I, self._held_k, g)
+        kernels.weighted_transpose(NT.indptr, NT.indices, NT.data, self.mass_a, g, self._p)
+        if not self._one_factor_for_all:
+            self.dv_I[:] = 0.0              # a prescribed dof or component is not corrected
+        for f in self._factors:
+            if len(f[6]) == 3:
+                kernels.ldl_solve3(*f[:6], self._p, self._work, self.dv_I)
+            else:
+                kernels.ldl_solve(*f, self._p, self._work, self.dv_I)
+        kernels.correction(N.indptr, N.indices, N.data, self.dv_I, g, self._held_k, self.dv_a)
+        return self.dv_a, self.dv_I
+
+    def solve_reference(self, v_a: np.ndarray, v_I: np.ndarray):
+        """``solve`` with scipy's sparse products and SuperLU's triangular solves (the
+        reference of the compiled loops); returns new arrays (dv_a, dv_I)."""
+        g = self.residual(v_a, v_I, out=np.empty_like(self._g))
+        p = self.NT @ (self.mass_a * g)
+        dv_I = np.zeros_like(self.dv_I)
         for free, lu, comps, every in self._solvers:
             if lu is None:
                 continue
             if every and len(comps) == 3:
-                self.dv_I[:] = lu.solve(self._p)
+                dv_I[:] = lu.solve(p)
             elif every:
-                self.dv_I[:, comps] = lu.solve(self._p[:, comps])
+                dv_I[:, comps] = lu.solve(p[:, comps])
             else:
-                self.dv_I[np.ix_(free, comps)] = lu.solve(self._p[np.ix_(free, comps)])
-        self.dv_a[:] = self.N @ self.dv_I
-        self.dv_a -= g
+                dv_I[np.ix_(free, comps)] = lu.solve(p[np.ix_(free, comps)])
+        dv_a = self.N @ dv_I
+        dv_a -= g
         if self._held is not None:
-            self.dv_a[self._held] = 0.0        # a held component is not corrected
-        return self.dv_a, self.dv_I
+            dv_a[self._held] = 0.0        # a held component is not corrected
+        return dv_a, dv_I

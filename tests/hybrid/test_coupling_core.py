@@ -152,3 +152,34 @@ def test_nodal_solve_equals_the_multiplier_solve():
         assert np.allclose(dvI[:, c], inv_I[:, c] * (N.T @ lam), rtol=0, atol=1e-12)
     assert dvI[2, 1] == 0.0
     assert np.max(np.abs(va + dva - N @ (vI + dvI))) < 1e-13
+
+
+@pytest.mark.parametrize("case", ["all free", "prescribed node", "held automaton"])
+def test_compiled_tie_solve_equals_the_scipy_reference(case):
+    """The compiled per-step loops (hybrid/coupling/tie_kernels.py) against the same solve
+    done with scipy's sparse products and SuperLU's triangular solves: one factorisation for
+    all components, one per distinct set of prescribed dofs, and held automaton rows."""
+    rng = np.random.default_rng(7)
+    n_a, n_I = 40, 25
+    N = np.zeros((n_a, n_I))
+    for a in range(n_a):
+        cols = rng.choice(n_I, 4, replace=False)
+        w = rng.random(4)
+        N[a, cols] = w / w.sum()
+    inv_a = np.repeat(1.0 / rng.uniform(0.1, 2.0, (n_a, 1)), 3, axis=1)
+    inv_I = np.repeat(1.0 / rng.uniform(1.0, 5.0, (n_I, 1)), 3, axis=1)
+    if case == "prescribed node":
+        inv_I[3, 0] = inv_I[7, 2] = 0.0        # two components, two factorisations
+    if case == "held automaton":
+        inv_a[5, 1] = 0.0
+    tie = VelocityTie(N, inv_a, inv_I)
+    assert len(tie._factors) == {"all free": 1, "prescribed node": 3, "held automaton": 2}[case]
+    for _ in range(3):                         # the buffers are reused between calls
+        va, vI = rng.standard_normal((n_a, 3)), rng.standard_normal((n_I, 3))
+        ref_a, ref_I = tie.solve_reference(va, vI)
+        dva, dvI = tie.solve(va, vI)
+        # both are the same direct solve in another summation order: a few ulp (measured
+        # max 4.4e-16 of O(1) velocities)
+        assert np.max(np.abs(dva - ref_a)) < 1e-14
+        assert np.max(np.abs(dvI - ref_I)) < 1e-14
+        assert np.max(np.abs(tie.residual(va + dva, vI + dvI))) < 1e-13
