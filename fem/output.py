@@ -29,11 +29,12 @@ class XDMFSeries:
             self._dg_dofs = T.dofmap.list.array[: solver.n_cells]  # owned cell -> DG0 block
         self.n_written = 0
 
-    def write(self, solver) -> None:
-        """Write u and stress at the solver's time t and v at t - dt/2 (see module)."""
-        t = solver.t
+    def write(self, solver, time: float | None = None) -> None:
+        """Write u and stress at the solver's time t and v at t - dt/2 (see module); with
+        ``time`` (s), every field stamped with it instead (a caller's clock)."""
+        t = solver.t if time is None else float(time)
         self.file.write_function(solver.u, t)
-        self.file.write_function(solver.v, velocity_time(solver))
+        self.file.write_function(solver.v, velocity_time(solver) if time is None else t)
         if self.sigma is not None:
             s = self.sigma.x.array.reshape(-1, 9)
             s[self._dg_dofs] = solver.stress().reshape(-1, 9)
@@ -44,6 +45,18 @@ class XDMFSeries:
     def close(self) -> None:
         """Close the file."""
         self.file.close()
+
+
+def write_fields(solver, path, time: float, stress: bool = True) -> None:
+    """One XDMF file ``path`` (+ its ``.h5``) holding the mesh and the solver's u, v (and
+    the cell stress) now, every field stamped ``time`` (s): a snapshot of its own, for a
+    caller that keeps one file per snapshot (one time stamp per file: ParaView's file
+    series). The velocity is the solver's current (half-step) one. Collective under MPI."""
+    series = XDMFSeries(solver, path, stress=stress)
+    try:
+        series.write(solver, time=time)
+    finally:
+        series.close()
 
 
 def velocity_time(solver) -> float:

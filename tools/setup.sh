@@ -4,7 +4,7 @@
 # never replaces Debian's numpy/numba/petsc4py that dolfinx is compiled against).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-PKGS="python3-dolfinx python3-petsc4py python3-slepc4py python3-gmsh python3-meshio \
+PKGS="python3-dolfinx python3-petsc4py python3-slepc4py python3-gmsh python3-meshio python3-h5py \
 python3-pyfftw python3-numba python3-scipy python3-matplotlib python3-tqdm python3-venv \
 python3-pytest python3-hypothesis python3-setuptools openmpi-bin"
 missing=""

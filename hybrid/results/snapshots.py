@@ -14,14 +14,13 @@ the caller's, SI). A tensor array ``name`` of shape (n, 3, 3), such as the autom
 The snapshot time (s) is stored in the file's FieldData as ``TimeValue`` and in the
 ``.pvd`` collection, which ParaView opens as one time series.
 
-The FEM field goes through ``fem.output.XDMFSeries`` (dolfinx, so not here)::
-
-    xdmf = XDMFSeries(solver, folder / "substrate.xdmf", every=steps_per_snapshot)
-    ...  xdmf.write(solver)  # u, stress at t, v at t - dt/2
-    xdmf.close()
-
-It writes in place (XDMF + HDF5, appended); an interrupted run may leave it partial, so a
-run's completeness marker is its ``summary.json``, written last.
+The FEM field goes through dolfinx (``fem.output``, so not written here): a scene run
+keeps one XDMF file (+ its HDF5) per snapshot, ``continuum_0000.xdmf`` …
+(:class:`ContinuumSnapshots`), each with the mesh and u, v, stress stamped with the
+snapshot's time, which ParaView opens as one file series beside the automata's ``.pvd``.
+One file per snapshot rather than one appended file so that a resumed run can drop what
+the interrupted run wrote after its checkpoint. A long continuous run can use
+``fem.output.XDMFSeries`` (one file, appended in place).
 """
 from __future__ import annotations
 
@@ -183,3 +182,54 @@ def _snapshot_files(series: SnapshotSeries) -> list[tuple[int, str]]:
     pattern = re.compile(re.escape(series.stem) + r"_([0-9]{4,})\.vtu")
     found = (pattern.fullmatch(p.name) for p in series.folder.iterdir())
     return sorted((int(m.group(1)), m.group(0)) for m in found if m)
+
+
+class ContinuumSnapshots:
+    """The continuum's snapshots ``folder/stem_0000.xdmf`` (+ ``.h5``) … of a run, written
+    through ``fem.output.write_fields`` (module docstring). Refuses to start over an
+    existing first snapshot (use :meth:`from_state` to continue)."""
+
+    def __init__(self, folder, stem: str = "continuum", *, _times=None):
+        if not isinstance(stem, str) or not _STEM.fullmatch(stem):
+            raise InputError(f"stem: {stem!r} must be a plain file name (letters, digits, _.-)")
+        self.folder, self.stem = Path(folder), stem
+        self.times: list[float] = [] if _times is None else list(_times)
+        if _times is None and (self.folder / self.file_name(0)).exists():
+            raise InputError(f"{self.folder / self.file_name(0)}: exists already; refusing "
+                             "to overwrite a result")
+
+    def file_name(self, k: int) -> str:
+        return f"{self.stem}_{k:04d}.xdmf"
+
+    def write(self, solver, time: float) -> Path:
+        """Write the next snapshot of ``solver`` (an ``fem`` explicit solver) at ``time`` (s,
+        later than the previous one's)."""
+        from fem.output import write_fields
+
+        if self.times and not float(time) > self.times[-1]:
+            raise InputError(f"time: snapshot times must increase, got {time} after "
+                             f"{self.times[-1]} s")
+        path = self.folder / self.file_name(len(self.times))
+        write_fields(solver, path, float(time))
+        self.times.append(float(time))
+        return path
+
+    def files(self) -> list[str]:
+        """Names of the written snapshots' XDMF files."""
+        return [self.file_name(k) for k in range(len(self.times))]
+
+    def state(self) -> dict[str, np.ndarray]:
+        return {"times": np.array(self.times, dtype=np.float64)}
+
+    @classmethod
+    def from_state(cls, folder, stem: str, state) -> "ContinuumSnapshots":
+        """Continue a checkpoint's series: later snapshots (XDMF and HDF5 files written
+        after the checkpoint by the interrupted run) are removed, to be written again."""
+        times = [float(t) for t in np.asarray(state["times"], dtype=np.float64).reshape(-1)]
+        series = cls(folder, stem, _times=times)
+        pattern = re.compile(re.escape(stem) + r"_([0-9]{4,})\.(xdmf|h5)")
+        for p in series.folder.iterdir():
+            m = pattern.fullmatch(p.name)
+            if m and int(m.group(1)) >= len(times):
+                p.unlink()
+        return series

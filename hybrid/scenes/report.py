@@ -120,6 +120,8 @@ def write_results(run, records: dict, wall_total: float) -> dict:
     summary["files"] = sorted(files + ["summary.json"])
     if run.snapshots is not None:
         summary["files"].append(run.snapshots.pvd_path.name)
+    if run.continuum_snapshots is not None:
+        summary["files"].extend(run.continuum_snapshots.files())
     text = json.dumps(summary, indent=1, default=_json_default)
     atomic_write(folder / "summary.json", lambda tmp: tmp.write_text(text), overwrite=True)
     return summary

@@ -70,15 +70,13 @@ class SceneRun:
         self.energy_rows: list = []
         self.probe_rows: dict = {r.name: [] for r in scene.records if r.type == "probe"}
         self.snapshots = None
+        self.continuum_snapshots = None        # the auto body's continuum (XDMF per snapshot)
         self.next_snapshot = 0.0
         self.e_start = None
         self.t_start = 0.0
         self.x_start = None
         self._work = {}                        # drive -> (rows booked, work J)
         self.warnings = list(self.built.warnings)
-        if self.model is not None and scene.info.snapshot_interval > 0:
-            self.warnings.append("snapshots hold the automata only: the continuum's field is "
-                                 "not written yet")
         self._stop = False
 
     # ------------------------------------------------------------------ phases
@@ -318,6 +316,11 @@ class SceneRun:
         if s.physics().kernel.rotation == "explicit":
             data["spin"] = s.angular_velocities.copy()
         self.snapshots.write(s.positions, data, t)
+        if self.model is not None:
+            from hybrid.results.snapshots import ContinuumSnapshots
+            if self.continuum_snapshots is None:
+                self.continuum_snapshots = ContinuumSnapshots(self.folder, "continuum")
+            self.continuum_snapshots.write(self.model.solver, t)
         self.next_snapshot += interval
 
     def records(self) -> dict:
@@ -359,6 +362,8 @@ class SceneRun:
                  "e_start": self.e_start, "work": self._work, "next_snapshot": self.next_snapshot,
                  "timing": self.timing, "warnings": self.warnings, "scene_hash": self.scene.hash(),
                  "snapshot_times": None if self.snapshots is None else self.snapshots.times,
+                 "continuum_snapshot_times": None if self.continuum_snapshots is None
+                 else self.continuum_snapshots.times,
                  "coupled": coupled}
         np.savez(new / "records.npz", energy=np.array(self.energy_rows).reshape(-1, 7),
                  x_start=np.zeros((0, 3)) if self.x_start is None else self.x_start,
@@ -408,6 +413,10 @@ class SceneRun:
             from hybrid.results.snapshots import SnapshotSeries
             self.snapshots = SnapshotSeries.from_state(
                 self.folder, "automata", {"times": np.array(state["snapshot_times"])})
+        if state.get("continuum_snapshot_times") is not None:
+            from hybrid.results.snapshots import ContinuumSnapshots
+            self.continuum_snapshots = ContinuumSnapshots.from_state(
+                self.folder, "continuum", {"times": np.array(state["continuum_snapshot_times"])})
 
 
 def _broken_per_automaton(system) -> np.ndarray:

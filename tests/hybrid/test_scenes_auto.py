@@ -69,10 +69,26 @@ def _state(run):
             s.history.copy(), f["u"], f["v"], f["sigma"]]
 
 
+def _continuum_fields(folder):
+    """{file: {dataset: array}} of every continuum snapshot's HDF5 file in ``folder``."""
+    import h5py
+
+    out = {}
+    for path in sorted(folder.glob("continuum_*.h5")):
+        with h5py.File(path, "r") as h:
+            arrays = {}
+            h.visititems(lambda name, obj: arrays.__setitem__(name, obj[()])
+                         if isinstance(obj, h5py.Dataset) else None)
+        out[path.name] = arrays
+    return out
+
+
 def test_interrupted_auto_run_resumes_bit_identically(tmp_path, monkeypatch):
     """As the MCA-only test (test_scenes_run.py) with the continuum's state and the coupled
-    step's clock in the checkpoint: a real SIGINT after chunk 3, then --resume."""
-    scene = _scene(_text(duration=6e-11))
+    step's clock in the checkpoint: a real SIGINT after chunk 3, then --resume; the
+    continuum's snapshots (one XDMF + HDF5 per snapshot) are the same files, bit for bit."""
+    text = _text(duration=6e-11).replace("[scene]\n", "[scene]\nsnapshot_interval = 1.5e-11\n")
+    scene = _scene(text)
     ref, ref_rec = _run(scene, tmp_path / "ref")
     (tmp_path / "cut").mkdir()
     cut = SceneRun(scene, tmp_path / "cut")
@@ -97,6 +113,69 @@ def test_interrupted_auto_run_resumes_bit_identically(tmp_path, monkeypatch):
         assert np.array_equal(a, b)
     for key in rec:
         assert np.array_equal(rec[key], ref_rec[key]), key
+    ref_fields, cut_fields = _continuum_fields(tmp_path / "ref"), _continuum_fields(tmp_path / "cut")
+    assert len(ref_fields) == len(ref.continuum_snapshots.times) >= 4
+    assert ref_fields.keys() == cut_fields.keys()
+    for name, arrays in ref_fields.items():
+        assert arrays.keys() == cut_fields[name].keys()
+        for key, value in arrays.items():
+            assert np.array_equal(value, cut_fields[name][key]), (name, key)
+
+
+def _read_xdmf(path):
+    """(time, points, {attribute: array}) of a one-time XDMF file, read with ElementTree and
+    h5py (not through dolfinx, which wrote it)."""
+    import xml.etree.ElementTree as ET
+
+    import h5py
+
+    root = ET.parse(path).getroot()
+
+    def data(item):
+        h5, dataset = item.text.strip().split(":")
+        with h5py.File(path.parent / h5, "r") as h:
+            return h[dataset][()]
+    points = data(root.find(".//Geometry/DataItem"))
+    times, fields = set(), {}
+    for grid in root.iter("Grid"):
+        if grid.get("GridType") == "Uniform" and grid.find("Attribute") is not None:
+            times.add(float(grid.find("Time").get("Value")))
+            att = grid.find("Attribute")
+            fields[att.get("Name")] = data(att.find("DataItem"))
+    assert len(times) == 1, times
+    return times.pop(), points, fields
+
+
+def test_continuum_snapshot_holds_the_solver_fields(tmp_path):
+    """A snapshot read back with ElementTree and h5py: the mesh's points, displacement and
+    velocity at them equal the solver's node positions and fields, the stress is there per
+    cell, and every field has the time stamp given."""
+    from hybrid.results.snapshots import ContinuumSnapshots
+
+    run, _ = _run(_scene(_text(duration=2e-11)), tmp_path / "run")
+    f = run.model.solver
+    series = ContinuumSnapshots(tmp_path / "run", "extra")
+    series.write(f, 1.25e-11)
+    t, points, fields = _read_xdmf(tmp_path / "run" / "extra_0000.xdmf")
+    assert t == 1.25e-11
+    X = f.X                                        # (nn, 3) reference node positions
+    order = [int(np.argmin(np.sum((X - p) ** 2, axis=1))) for p in points]
+    assert np.max(np.abs(X[order] - points)) < 1e-20
+    u = f.u.x.array.reshape(-1, 3)[order]
+    v = f.v.x.array.reshape(-1, 3)[order]
+    assert np.max(np.abs(u)) > 0 and np.max(np.abs(v)) > 0     # the preload moved it
+    # the writer interpolates into the geometry's P1 space: equal to round-off (measured
+    # 9.4e-16 of max |u|, 1.8e-15 of max |v|)
+    for name, field in (("displacement", u), ("velocity", v)):
+        assert np.max(np.abs(fields[name] - field)) < 1e-14 * np.max(np.abs(field)), name
+    assert fields["stress"].shape == (f.n_cells, 9) and np.all(np.isfinite(fields["stress"]))
+    with pytest.raises(Exception, match="refusing to overwrite"):
+        ContinuumSnapshots(tmp_path / "run", "extra")
+    (tmp_path / "run" / "extra_0001.xdmf").write_text("left by an interrupted run")
+    (tmp_path / "run" / "extra_0001.h5").write_text("")
+    ContinuumSnapshots.from_state(tmp_path / "run", "extra", series.state())
+    assert sorted(p.name for p in (tmp_path / "run").glob("extra_*")) == ["extra_0000.h5",
+                                                                         "extra_0000.xdmf"]
 
 
 BAD = [
