@@ -130,16 +130,22 @@ def test_tie_refuses_inconsistent_input():
         VelocityTie(N, np.ones((2, 3)), np.ones((2, 3)))
 
 
-def test_nodal_solve_equals_the_multiplier_solve():
-    """The Woodbury form (nodal system) gives the corrections of the multiplier system
-    A λ' = g*, A = diag(1/m̃) + N diag(1/M̃) Nᵀ, solved densely here, prescribed dofs too."""
-    rng = np.random.default_rng(3)
-    n_a, n_I = 40, 12
+def _random_interpolation(rng, n_a, n_I):
+    """(n_a, n_I) dense rows of 4 positive weights summing to 1 (P1-like, random nodes)."""
     N = np.zeros((n_a, n_I))
     for a in range(n_a):
         cols = rng.choice(n_I, 4, replace=False)
         w = rng.random(4)
         N[a, cols] = w / w.sum()
+    return N
+
+
+def test_nodal_solve_equals_the_multiplier_solve():
+    """The Woodbury form (nodal system) gives the corrections of the multiplier system
+    A λ' = g*, A = diag(1/m̃) + N diag(1/M̃) Nᵀ, solved densely here, prescribed dofs too."""
+    rng = np.random.default_rng(3)
+    n_a, n_I = 40, 12
+    N = _random_interpolation(rng, n_a, n_I)
     inv_a = 1.0 / rng.uniform(0.1, 2.0, (n_a, 3))
     inv_I = 1.0 / rng.uniform(1.0, 5.0, (n_I, 3))
     inv_I[2, 1] = 0.0                                  # one prescribed component
@@ -161,11 +167,7 @@ def test_compiled_tie_solve_equals_the_scipy_reference(case):
     all components, one per distinct set of prescribed dofs, and held automaton rows."""
     rng = np.random.default_rng(7)
     n_a, n_I = 40, 25
-    N = np.zeros((n_a, n_I))
-    for a in range(n_a):
-        cols = rng.choice(n_I, 4, replace=False)
-        w = rng.random(4)
-        N[a, cols] = w / w.sum()
+    N = _random_interpolation(rng, n_a, n_I)
     inv_a = np.repeat(1.0 / rng.uniform(0.1, 2.0, (n_a, 1)), 3, axis=1)
     inv_I = np.repeat(1.0 / rng.uniform(1.0, 5.0, (n_I, 1)), 3, axis=1)
     if case == "prescribed node":
