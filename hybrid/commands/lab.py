@@ -53,6 +53,18 @@ def register(sub) -> None:
     p.add_argument("--wavelength", default="12h",
                    help="wave-transmission: in metres, or e.g. 12h (overlap element sizes) or "
                         "6d (automaton sizes)")
+    p.add_argument("--damping-rows", type=int, default=None,
+                   help="wave-transmission: rows of the fine-scale damping layer in front of the "
+                        "overlap (hybrid.coupling.damping; default none)")
+    p.add_argument("--damping", type=float, default=None,
+                   help="wave-transmission: damping strength eta_max*dt of that layer "
+                        "(default 2.4 with --damping-rows)")
+    p.add_argument("--damping-reference", default=None, choices=("lattice", "continuum"),
+                   help="wave-transmission: the smooth part the layer damps against: the "
+                        "automata's local quartic fit (lattice, default) or the extrapolated "
+                        "continuum (continuum)")
+    p.add_argument("--cells-across", type=int, default=None,
+                   help="wave-transmission: the bar's section in automata (default 4)")
     p.add_argument("--substeps", type=int, default=None,
                    help="wave-transmission: automata steps per continuum step (only 1)")
     p.add_argument("--steps", type=int, default=None,
@@ -176,6 +188,9 @@ def _run_waves(args, material) -> int:
           f"(h = {r['element_size']:g} m, d = {r['automaton_size']:g} m)")
     print(f"  reflected {r['reflected_energy_fraction']:.3e}, transmitted "
           f"{r['transmitted_energy_fraction']:.4f}, absorbed {r['absorbed_energy_fraction']:.3e}")
+    if r.get("damping_rows"):
+        print(f"  damping layer: {r['damping_rows']} rows, eta_max*dt = {r['damping']:g} "
+              f"({r['damping_reference']}), took {r['damping_dissipated_fraction']:.3e}")
     return 0
 
 

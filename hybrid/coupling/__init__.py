@@ -18,7 +18,9 @@ enforced every step with exact Lagrange multipliers (a sparse SPD solve, factori
 * ``protocol``   — the verbs each side offers the loop (a side can be mocked);
 * ``weights``    — the ramp α(x) of a box-shaped discrete zone;
 * ``constraint`` — the multiplier solve and the corrections of both sides' velocities;
-* ``model``      — ``CoupledStep``: one leapfrog step of the pair of participants, energies.
+* ``model``      — ``CoupledStep``: one leapfrog step of the pair of participants, energies;
+* ``damping``    — an optional fine-scale damping layer in front of the overlap (short waves
+  the overlap mesh cannot carry absorbed there instead of reflected).
 
 The time scheme (one step Δt, both sides leapfrog, design/coupling.md): (1) each side
 evaluates its forces at x_n and kicks to trial half-step velocities v*; (2) the residual

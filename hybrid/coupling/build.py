@@ -58,7 +58,8 @@ class HybridModel:
 def build_hybrid(layout: Layout, material, packing: str = "sc", *, rotation: str = "explicit",
                  conditions=(), dt_factor: float = 0.9, ramp: str = "linear",
                  extra_bodies=(), origin=None, system_options=None,
-                 solver_options=None, group=None, holes=()) -> HybridModel:
+                 solver_options=None, group=None, holes=(), damping_rows: int = 0,
+                 damping: float = 0.0, damping_reference: str = "lattice") -> HybridModel:
     """The coupled model of ``layout`` for one isotropic material.
 
     Args:
@@ -79,6 +80,11 @@ def build_hybrid(layout: Layout, material, packing: str = "sc", *, rotation: str
             to its automata, e.g. a coating on the zone's top face).
         holes: ``mca.shapes`` removed from the lattice (pores); they must lie in the zone,
             where there is no continuum to hold their place.
+        damping_rows, damping: a fine-scale damping layer (hybrid.coupling.damping) of the
+            zone's last ``damping_rows`` rows before the overlap, strength η_max Δt =
+            ``damping`` (quadratic ramp), the fine-scale velocity taken relative to
+            ``damping_reference`` ("lattice": the automata's local quartic fit;
+            "continuum": the extrapolated P1 field); 0 rows (default): none.
     """
     from fem.explicit import ExplicitSolver, Material as FemMaterial
     from fem.mesh_io import build_mesh
@@ -126,6 +132,14 @@ def build_hybrid(layout: Layout, material, packing: str = "sc", *, rotation: str
     discrete, continuum = DiscreteSide(system, weights.tied), ContinuumSide(solver, nodes)
     tie = VelocityTie(N, discrete.overlap_inverse_mass(), continuum.overlap_inverse_mass())
     step = CoupledStep(discrete, continuum, tie, dt_factor)
+    if damping_rows:
+        from hybrid.coupling.damping import build_damping
+
+        free = coupled.copy()
+        free[weights.tied] = False
+        step.damping = build_damping(layout, system, solver, damping_rows, damping, step.dt,
+                                     candidates=free, reference=damping_reference,
+                                     pool=coupled)
     return HybridModel(layout, system, solver, mesh, weights, nodes, N, step)
 
 

@@ -6,6 +6,13 @@ correct both overlap subsets, drift both sides. With exact multipliers the ties 
 round-off after every step, so nothing moves at rest and a uniform strain of the whole
 stays uniform when each side's weighted forces are patch-exact.
 
+With a damping layer (``self.damping``, hybrid.coupling.damping) the step is kick, tie,
+damping, tie, drift: the damping's reaction reaches tied automata (its filter spans them),
+and it sees them at their tied velocities; the second solve ties them again. (Damping
+before a single tie solve instead gave the same wave figures to ~5 % of each, but its
+booked dissipation went negative, −6e-6 of the energy, in the patch test's transient: the
+tie then moved the velocities the damping force had been computed from.)
+
 Why one step for both (no substeps of the automata inside a continuum step): in the overlap
 the continuum's elements are about the automaton size, so its stable step there is about
 the automata's and k ≈ 1 anyway. Two multiple-time-step splits were measured on the 1-D
@@ -52,6 +59,7 @@ class CoupledStep:
         self.t, self.step_count = 0.0, 0
         self.max_residual = 0.0
         self.wall = {"discrete": 0.0, "continuum": 0.0, "coupling": 0.0}
+        self.damping = None      # a hybrid.coupling.damping layer (build_hybrid's damping_rows)
 
     def stable_dt(self) -> float:
         """The smaller of the two sides' stable steps (s)."""
@@ -60,16 +68,20 @@ class CoupledStep:
     def step(self) -> None:
         """One coupled step of ``self.dt``."""
         dt, clock, w = self.dt, time.perf_counter, self.wall
+        damping = self.damping
+        if damping is not None:
+            damping.before_kick()
         t0 = clock()
         self.discrete.kick(dt)
         t1 = clock()
         self.continuum.kick(dt)
         t2 = clock()
-        va = self.discrete.overlap_velocity(self._va)
-        vI = self.continuum.overlap_velocity(self._vI)
-        dva, dvI = self.tie.solve(va, vI)
-        self.discrete.correct_overlap_velocity(dva)
-        self.continuum.correct_overlap_velocity(dvI)
+        if damping is not None:       # tie, damp (the tied automata at their tied velocity), tie
+            self._tie()
+            damping.apply(dt)
+        self._tie()
+        if damping is not None:
+            damping.after_tie()
         t3 = clock()
         self.discrete.drift(dt)
         t4 = clock()
@@ -80,6 +92,13 @@ class CoupledStep:
         w["coupling"] += t3 - t2
         self.t += dt
         self.step_count += 1
+
+    def _tie(self) -> None:
+        va = self.discrete.overlap_velocity(self._va)
+        vI = self.continuum.overlap_velocity(self._vI)
+        dva, dvI = self.tie.solve(va, vI)
+        self.discrete.correct_overlap_velocity(dva)
+        self.continuum.correct_overlap_velocity(dvI)
 
     def advance(self, n_steps: int, check_every: int = 100, sample: bool = True) -> None:
         """``n_steps`` coupled steps; the ties' residual is checked every ``check_every``;
@@ -113,17 +132,29 @@ class CoupledStep:
         """Weighted energies of both sides (J) at t_n of the last (sampled) step and their
         sum ``total``.
 
-        The ties' forces do no net work (g = 0 after every substep), so ``total`` is the
-        conserved quantity; nothing is booked to balance it.
+        The ties' forces do no net work (g = 0 after every substep), so without damping
+        ``total`` is the conserved quantity. With a damping layer (``self.damping``)
+        ``damping_dissipated`` is the energy it took up to the same level t_n and
+        ``balance`` = total + damping_dissipated the conserved one.
         """
         d, c = self.discrete.energies(), self.continuum.energies()
-        return {"discrete": d["total"], "continuum": c["total"], "total": d["total"] + c["total"]}
+        total = d["total"] + c["total"]
+        out = {"discrete": d["total"], "continuum": c["total"], "total": total}
+        if self.damping is not None:
+            out["damping_dissipated"] = self.damping.dissipated_at_level
+            out["balance"] = total + self.damping.dissipated_at_level
+        return out
 
     def checkpoint(self) -> dict:
-        return {"discrete": self.discrete.checkpoint(), "continuum": self.continuum.checkpoint(),
-                "t": self.t, "step_count": self.step_count}
+        out = {"discrete": self.discrete.checkpoint(), "continuum": self.continuum.checkpoint(),
+               "t": self.t, "step_count": self.step_count}
+        if self.damping is not None:
+            out["damping"] = (self.damping.dissipated, self.damping.dissipated_at_level)
+        return out
 
     def restore(self, state: dict) -> None:
         self.discrete.restore(state["discrete"])
         self.continuum.restore(state["continuum"])
         self.t, self.step_count = state["t"], state["step_count"]
+        if self.damping is not None and "damping" in state:
+            self.damping.dissipated, self.damping.dissipated_at_level = state["damping"]

@@ -132,7 +132,8 @@ def hold_lateral_automata(system, layout: Layout, wave: str) -> np.ndarray:
 
 
 def build_bar(layout: Layout, wave: str, packing: str = "sc", rotation: str = "explicit",
-              material=None, dt_factor: float = 0.9):
+              material=None, dt_factor: float = 0.9, damping_rows: int = 0,
+              damping: float = 0.0, damping_reference: str = "lattice"):
     """The hybrid bar (hybrid.coupling.build.HybridModel), linear continuum, lateral rows
     of the automata held; the tie is rebuilt with the held components left out."""
     from hybrid.coupling.build import build_hybrid
@@ -140,11 +141,15 @@ def build_bar(layout: Layout, wave: str, packing: str = "sc", rotation: str = "e
 
     model = build_hybrid(layout, material or steel(), packing, rotation=rotation,
                          conditions=continuum_conditions(wave), dt_factor=dt_factor,
-                         solver_options={"kinematics": "linear"}, system_options={"parallel": False})
+                         solver_options={"kinematics": "linear"}, system_options={"parallel": False},
+                         damping_rows=damping_rows, damping=damping,
+                         damping_reference=damping_reference)
     hold_lateral_automata(model.system, layout, wave)
     step = model.step
     step.tie = VelocityTie(model.interpolation, step.discrete.overlap_inverse_mass(),
                            step.continuum.overlap_inverse_mass())
+    if step.damping is not None:
+        step.damping.refresh()
     return model
 
 
@@ -448,7 +453,8 @@ def wave_transmission(wave: str = "p", direction: str = "mca-to-fem", wavelength
                       width: float = 1.0, cells_across: int = 4, overlap_rows: int = 3,
                       h_overlap: float | None = None, h: float | None = None,
                       record: float = 1.0, model: str = "hybrid", source: str = "auto",
-                      dt_factor: float = 0.9, material=None) -> dict:
+                      dt_factor: float = 0.9, material=None, damping_rows: int = 0,
+                      damping: float = 0.0, damping_reference: str = "lattice") -> dict:
     """Reflected / transmitted / absorbed energy fractions of a packet crossing the overlap.
 
     Args:
@@ -463,6 +469,11 @@ def wave_transmission(wave: str = "p", direction: str = "mca-to-fem", wavelength
         source: how a packet starts in the automata: "preset" (u, v of the lattice's
             plane mode; exact for P in simple cubic only), "driven" (``drive_from_x_min``)
             or "auto" (preset where exact, else driven).
+        damping_rows, damping, damping_reference: a fine-scale damping layer in front of
+            the overlap (hybrid.coupling.damping; ``damping`` = η_max Δt); 0 rows: none.
+            The preset packet starts 4.5 σ from the overlap: a layer reaching deeper than
+            ~2 σ holds part of its tail at the start (8 rows at λ = σ = 4 d reach 8.5 d
+            into the zone: the tail beyond 2.4 σ, ~4e-4 of the energy).
 
     Returns the figures of ``hybrid lab wave-transmission``: fractions of the incident
     energy E0 (measured in the source window at t = 0) found in the source window
@@ -480,7 +491,9 @@ def wave_transmission(wave: str = "p", direction: str = "mca-to-fem", wavelength
     sigma = float(width) * lam
     layout = bar_layout(d, lam, width, cells_across, overlap_rows, h_ov, h, record)
     if kind == "hybrid":
-        bar = build_bar(layout, wave, packing, rotation, material, dt_factor)
+        bar = build_bar(layout, wave, packing, rotation, material, dt_factor,
+                        damping_rows=damping_rows, damping=damping,
+                        damping_reference=damping_reference)
     else:
         bar = FemBar(layout, wave, material, dt_factor)
     t_build = time.perf_counter() - t0
@@ -498,11 +511,15 @@ def wave_transmission(wave: str = "p", direction: str = "mca-to-fem", wavelength
         speeds = launch(bar, wave, direction, lam, sigma)
         E0 = window_energies(bar, margin)[src]
         t_end = record_time(layout, sigma, margin, speeds["group_speed"])
-    total0, diss0 = bar.step.energies()["total"], bar.solver.energies()["dissipated"]
+    e_start = bar.step.energies()
+    total0, diss0 = e_start["total"], bar.solver.energies()["dissipated"]
+    damp0 = e_start.get("damping_dissipated", 0.0)
     n_steps = int(t_end / bar.step.dt)
     bar.step.advance(max(n_steps - 2, 1), check_every=50)
     e_end = window_energies(bar, margin)
-    total1 = bar.step.energies()["total"]
+    e_stop = bar.step.energies()
+    total1 = e_stop["total"]
+    damped = (e_stop.get("damping_dissipated", 0.0) - damp0) / E0
     # energy the absorbing x-max face took (dashpots, the only damping): transmitted when
     # the packet went toward it (mca-to-fem), else lost
     far_end = (bar.solver.energies()["dissipated"] - diss0) / E0
@@ -516,7 +533,10 @@ def wave_transmission(wave: str = "p", direction: str = "mca-to-fem", wavelength
            "absorbed_energy_fraction": 1.0 - R - T,
            "source_phase_speed": speeds["phase_speed"], "source_group_speed": speeds["group_speed"],
            "far_end_absorbed_fraction": far_end, "incident_energy": E0,
-           "model_energy_change": (total1 - total0) / total0 + far_end * E0 / total0,
+           "model_energy_change": (total1 - total0) / total0 + (far_end + damped) * E0 / total0,
+           "damping_dissipated_fraction": damped, "damping_rows": int(damping_rows),
+           "damping": float(damping) if damping_rows else 0.0,
+           "damping_reference": damping_reference if damping_rows else None,
            "max_tie_residual": bar.step.max_residual, "steps": int(bar.step.step_count),
            "dt": bar.step.dt, "record_time": t_end,
            "automata": int(bar.system.n) if bar.system is not None else 0,
@@ -536,15 +556,21 @@ def _choice(key, value, allowed):
 def run_cli(args) -> dict:
     """``hybrid lab wave-transmission``: ``args`` with attributes wave, direction,
     wavelength and optionally packing, substeps (only 1: the coupled step has no
-    substeps), d, width, cells_across, overlap_rows, h_overlap, h."""
+    substeps), d, width, cells_across, overlap_rows, h_overlap, h, damping_rows, damping
+    (η_max Δt, default 2.4 with damping_rows), damping_reference."""
     substeps = getattr(args, "substeps", None)
     if substeps not in (None, 1):
         raise InputError(f"substeps: the coupled step takes one automata step per continuum "
                          f"step (hybrid.coupling.model); got {substeps!r}")
     opts = {k: getattr(args, k) for k in ("packing", "d", "width", "cells_across",
                                           "overlap_rows", "h_overlap", "h", "rotation",
-                                          "record", "model", "source")
+                                          "record", "model", "source", "damping_rows",
+                                          "damping", "damping_reference")
             if getattr(args, k, None) is not None}
+    if opts.get("model") == "mca":
+        del opts["model"]     # the lab parser's --model default (simple-shear's), not ours
+    if opts.get("damping_rows") and "damping" not in opts:
+        opts["damping"] = 2.4
     if getattr(args, "material_obj", None) is not None:
         opts["material"] = args.material_obj
     return wave_transmission(args.wave, args.direction, args.wavelength, **opts)
