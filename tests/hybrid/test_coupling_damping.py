@@ -45,9 +45,9 @@ def test_layer_step_conserves_momentum_and_takes_energy():
     # 5.5e-11 without the layer (the lattice's force round-off at its reference sites;
     # a packet here moves at ~1 m/s)
     model.step.advance(60, sample=True)
-    assert np.max(np.abs(s.half_step_velocities)) < 1e-9
+    assert np.max(np.abs(s.half_step_velocities)) < 2e-10
     assert np.max(np.abs(s.positions - s.reference_positions)) < 1e-15
-    assert 0.0 <= lay.dissipated < 1e-20     # J; measured 3.7e-25 (a 4 d packet: ~1e-4 J)
+    assert 0.0 <= lay.dissipated < 1.2e-24   # J; measured 3.7e-25 (a 4 d packet: ~1e-4 J)
     rng = np.random.default_rng(3)
     v = np.zeros((len(lay.pool), 3))
     v[:, 0] = rng.normal(size=len(lay.pool))       # x: free on every automaton of the P bar
@@ -158,7 +158,7 @@ def test_block_layer_at_rest_balance_and_patch():
     assert model.step.damping.n_damped == 64
     model.advance(300)
     vmax = max(np.abs(model.system.half_step_velocities).max(), np.abs(model.solver.v.x.array).max())
-    assert vmax < 1e-10                  # measured 5.3e-12 m/s after 300 steps (1.6e-11 undamped)
+    assert vmax < 3e-11                  # measured 5.3e-12 m/s after 300 steps (1.6e-11 undamped)
 
     model, _ = _block(conditions=False, **layer)
     c = np.asarray(model.layout.zone, float).mean(axis=0)
@@ -178,7 +178,7 @@ def test_block_layer_at_rest_balance_and_patch():
     model.advance(500)
     e = model.energies()
     # measured over 500 steps: the layer took 0.90 % of the energy, the balance held to 1.5e-11
-    assert e["damping_dissipated"] / e0["total"] > 0.005
+    assert 0.003 < e["damping_dissipated"] / e0["total"] < 0.027
     assert abs(e["balance"] / e0["balance"] - 1.0) < 1e-9
 
     model, steel = _block(**layer)
@@ -195,5 +195,5 @@ def test_block_layer_at_rest_balance_and_patch():
         diss.append(model.energies()["damping_dissipated"])
     # measured worst 0.97 % (undamped 1.29 %, test_coupling_3d bounds it at 3.9 %);
     # dissipation rising 3.9e-8 … 2.6e-7 J (the block holds 0.084 J)
-    assert max(errors) < 0.039
+    assert max(errors) < 0.03
     assert min(diss) >= 0.0 and np.all(np.diff(diss) >= 0.0)
