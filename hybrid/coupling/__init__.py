@@ -18,6 +18,7 @@ enforced every step with exact Lagrange multipliers (a sparse SPD solve, factori
 * ``protocol``   — the verbs each side offers the loop (a side can be mocked);
 * ``weights``    — the ramp α(x) of a box-shaped discrete zone;
 * ``constraint`` — the multiplier solve and the corrections of both sides' velocities;
+* ``tie_kernels`` — its per-step loops, compiled (numba), over the nodal factor L D Lᵀ;
 * ``model``      — ``CoupledStep``: one leapfrog step of the pair of participants, energies;
 * ``damping``    — an optional fine-scale damping layer in front of the overlap (short waves
   the overlap mesh cannot carry absorbed there instead of reflected).
