@@ -55,7 +55,10 @@ def test_bench_fem_json_memory_and_stable_step():
     for path in ("linear", "hypoelastic"):
         # u, v, f (3 doubles per dof) read and written at least; K's entries on the linear path
         assert out[f"streamed_bytes_per_dof_{path}"] >= 3 * 2 * 8
-        assert 0 < out[f"bandwidth_fraction_{path}"] < 1
+        # a fraction of the DRAM copy bandwidth: no upper bound at this size — 2000 cells
+        # (a few hundred kB) stay in cache, where the copy of 256 MiB arrays is no limit
+        # (a cold CI run measured 1.006 on the linear path; 44-81 % at 10⁵-10⁶ dofs)
+        assert out[f"bandwidth_fraction_{path}"] > 0
         assert out[f"stable_dt_over_step_{path}"] > 0
     assert out["streamed_bytes_per_dof_linear"] > out["streamed_bytes_per_dof_hypoelastic"]
     assert out["peak_rss_bytes"] > out["baseline_rss_bytes"] > 0
