@@ -6,8 +6,6 @@ computation); a resumed coupled run is bit-identical to an uninterrupted one; ea
 auto body can be mis-specified gives one message naming the key."""
 from __future__ import annotations
 
-import os
-import signal
 import subprocess
 import sys
 import tomllib
@@ -16,8 +14,9 @@ import numpy as np
 import pytest
 
 from hybrid.scenes.reader import SceneError
-from hybrid.scenes.runner import Interrupted, SceneRun
+from hybrid.scenes.runner import SceneRun
 from hybrid.scenes.schema import parse_scene
+from tests.hybrid.test_scenes_run import interrupted_run
 from tests.hybrid.test_scenes_validation import BASE
 
 
@@ -92,18 +91,7 @@ def test_interrupted_auto_run_resumes_bit_identically(tmp_path, monkeypatch):
     ref, ref_rec = _run(scene, tmp_path / "ref")
     (tmp_path / "cut").mkdir()
     cut = SceneRun(scene, tmp_path / "cut")
-    original = SceneRun._after_chunk
-    calls = {"n": 0}
-
-    def after_chunk(self):
-        original(self)
-        calls["n"] += 1
-        if calls["n"] == 3:
-            os.kill(os.getpid(), signal.SIGINT)
-    monkeypatch.setattr(SceneRun, "_after_chunk", after_chunk)
-    with pytest.raises(Interrupted):
-        cut.execute()
-    monkeypatch.setattr(SceneRun, "_after_chunk", original)
+    interrupted_run(cut, monkeypatch)
     assert (tmp_path / "cut" / "checkpoint" / "continuum.npz").is_file()
     resumed = SceneRun(scene, tmp_path / "cut")
     resumed.load_checkpoint()

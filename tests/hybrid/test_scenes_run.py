@@ -29,6 +29,26 @@ def _state(run):
             s.history.copy()]
 
 
+def interrupted_run(run, monkeypatch, chunks=3):
+    """Execute ``run`` with a real SIGINT (what Ctrl-C sends) after chunk ``chunks``; the
+    Interrupted it raises."""
+    original = SceneRun._after_chunk
+    calls = {"n": 0}
+
+    def after_chunk(self):
+        original(self)
+        calls["n"] += 1
+        if calls["n"] == chunks:
+            os.kill(os.getpid(), signal.SIGINT)
+    monkeypatch.setattr(SceneRun, "_after_chunk", after_chunk)
+    try:
+        with pytest.raises(Interrupted) as stop:
+            run.execute()
+    finally:
+        monkeypatch.setattr(SceneRun, "_after_chunk", original)
+    return stop.value
+
+
 def test_interrupted_run_resumes_bit_identically(tmp_path, monkeypatch):
     """Reference: an uninterrupted run. Then the same scene interrupted by a real SIGINT
     after chunk 3, resumed from its checkpoint in a fresh SceneRun: final positions,
@@ -41,19 +61,8 @@ def test_interrupted_run_resumes_bit_identically(tmp_path, monkeypatch):
 
     (tmp_path / "cut").mkdir()
     cut = SceneRun(scene, tmp_path / "cut")
-    original = SceneRun._after_chunk
-    calls = {"n": 0}
-
-    def after_chunk(self):
-        original(self)
-        calls["n"] += 1
-        if calls["n"] == 3:
-            os.kill(os.getpid(), signal.SIGINT)   # what Ctrl-C sends
-    monkeypatch.setattr(SceneRun, "_after_chunk", after_chunk)
-    with pytest.raises(Interrupted) as stop:
-        cut.execute()
-    monkeypatch.setattr(SceneRun, "_after_chunk", original)
-    assert cut.run_step == 3 * 40 and "--resume" in str(stop.value)
+    stop = interrupted_run(cut, monkeypatch)
+    assert cut.run_step == 3 * 40 and "--resume" in str(stop)
     assert (tmp_path / "cut" / "checkpoint" / "system.npz").is_file()
 
     resumed = SceneRun(scene, tmp_path / "cut")
