@@ -135,6 +135,11 @@ class ExplicitSolver:
         cell_tags, volume_ids: dolfinx MeshTags of dimension 3 and ``{name: tag}`` of the
             volume physical groups (e.g. ``TaggedMesh.cell_tags``, ``.volume_ids()``), for
             ``cells_in`` / ``nodes_in``.
+        threads: numba threads of the hypoelastic step (fem/threaded.py: the rank's cells
+            cut into that many contiguous parts, on top of MPI's ranks). 1 (default): the
+            one-thread kernel, nothing parallel compiled. Results differ from one thread's
+            by round-off at the nodes on the parts' cuts; for a given count they are
+            deterministic. The linear path (PETSc's K u) is not threaded.
 
     Attributes (public): ``u``, ``v`` dolfinx Functions (m, m/s; v at t - dt/2), ``sigma``
     (nc, 6) cell Cauchy stress (Pa, Voigt xx yy zz yz xz xy), ``t`` (s), ``step``, ``X``
@@ -155,7 +160,7 @@ class ExplicitSolver:
                  *, kinematics="auto", rayleigh=(0.0, 0.0), initial_stress=None,
                  large_rotations=False, objective=True, updated_geometry=True,
                  backend="numba", check_every=20, weight=None, weight_floor=None,
-                 weight_quadrature=None, cell_tags=None, volume_ids=None):
+                 weight_quadrature=None, cell_tags=None, volume_ids=None, threads=1):
         from dolfinx import fem
 
         from fem import bcs, stable
@@ -173,6 +178,9 @@ class ExplicitSolver:
             raise InputError(f"rayleigh: coefficients must be >= 0, got {rayleigh!r}")
         self.objective, self.updated = bool(objective), bool(updated_geometry)
         self.backend, self.check_every = backend, max(1, int(check_every))
+        if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or threads < 1:
+            raise InputError(f"threads: a whole number >= 1, got {threads!r}")
+        self.threads = int(threads)
 
         self.V = fem.VectorFunctionSpace(msh, ("Lagrange", 1))
         self._setup_topology()
@@ -257,6 +265,10 @@ class ExplicitSolver:
         self.geom_to_node[gdm.ravel()] = dm[:n_all].ravel()
         self.vol6 = kernels.signed_volumes6(self.cells, self.X)   # signed 6 V (m^3)
         self.sign6 = np.sign(self.vol6)
+        self._parted = None            # the threaded hypoelastic step (threads > 1)
+        if self.threads > 1:
+            from fem.threaded import PartedStep
+            self._parted = PartedStep(self._cells_u, self.n_nodes, self.threads)
 
     def _setup_weight(self, weight, floor, quadrature):
         """The continuum weight (fem/weights.py) and the per-cell force weights: the kernels'
@@ -384,9 +396,11 @@ class ExplicitSolver:
             fa.fill(0.0)
             # dt = 0 (start, restore): forces only; they depend on x and sigma, not on v
             v2 = self._va.reshape(-1, 3) if dt > 0.0 else np.zeros_like(self._x)
-            bad, self._stored = kernels.hypoelastic_step_force_blocked(
-                self._cells_u, self._x, v2, dt, self.lmbda, self.mu,
-                self._sign6_force, self.sigma, fa.reshape(-1, 3), self.objective)
+            step = (kernels.hypoelastic_step_force_blocked if self._parted is None
+                    else self._parted)
+            bad, self._stored = step(self._cells_u, self._x, v2, dt, self.lmbda, self.mu,
+                                     self._sign6_force, self.sigma, fa.reshape(-1, 3),
+                                     self.objective)
             if self.comm.size > 1:
                 _sum_ghosts(f)
         else:

@@ -6,7 +6,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 PKGS="python3-dolfinx python3-petsc4py python3-slepc4py python3-gmsh python3-meshio python3-h5py \
 python3-pyfftw python3-numba python3-scipy python3-matplotlib python3-tqdm python3-venv \
-python3-pytest python3-hypothesis python3-setuptools openmpi-bin"
+python3-pytest python3-pytest-xdist python3-hypothesis python3-setuptools openmpi-bin"
 missing=""
 for p in $PKGS; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing="$missing $p"

@@ -12,7 +12,10 @@ solver's complete ``advance`` (all of it, BCs included). Each figure is the medi
 ``--repeat`` rounds of ``--steps`` calls (on a shared machine, compare variants
 interleaved and say so). ``stable_dt (once)`` is the solver's first ``stable_dt`` (the
 stiffness assembled if that path has none yet, then SLEPc's λ_max of M⁻¹K; computed once
-per solver, not per step), timed once.
+per solver, not per step), timed once. ``--threads T`` (> 1) adds the solver's hypoelastic
+``advance`` on T threads (fem/threaded.py) against one thread, rounds alternating
+(``hypoelastic_threads``: both step times, the speed-up, the share of nodes on the parts'
+cuts).
 """
 from __future__ import annotations
 
@@ -29,6 +32,9 @@ def add_arguments(parser) -> None:
                         help="gmsh Delaunay box 250x125x100 (default) or dolfinx create_box")
     parser.add_argument("--repeat", type=int, default=5,
                         help="timing rounds per figure, the median is reported (default 5)")
+    parser.add_argument("--threads", type=int, default=1,
+                        help="also time the hypoelastic step on this many numba threads "
+                             "(fem/threaded.py), alternating with one thread (default 1: not)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
 
 
@@ -64,6 +70,49 @@ def _timed(comm, fn, reps: int, rounds: int) -> float:
             fn()
         per_round.append(comm.allreduce((time.perf_counter() - start) / reps, op=MPI.MAX))
     return statistics.median(per_round)
+
+
+def _timed_alternating(comm, fns: dict, reps: int, rounds: int) -> dict:
+    """``_timed`` for several variants, their rounds interleaved (a, b, a, b, ...), so that
+    a shared machine's load falls on all of them alike. Returns {name: s per call}."""
+    import statistics
+
+    from mpi4py import MPI
+
+    for fn in fns.values():
+        fn()
+    per_round = {name: [] for name in fns}
+    for _ in range(rounds):
+        for name, fn in fns.items():
+            comm.Barrier()
+            start = time.perf_counter()
+            for _ in range(reps):
+                fn()
+            per_round[name].append(comm.allreduce((time.perf_counter() - start) / reps,
+                                                  op=MPI.MAX))
+    return {name: statistics.median(t) for name, t in per_round.items()}
+
+
+def _measure_threads(msh, steps: int, rounds: int, threads: int) -> dict:
+    """The solver's hypoelastic ``advance`` on one thread and on ``threads``, alternating."""
+    import numpy as np
+
+    from fem.explicit import STEEL, ExplicitSolver
+
+    solvers = {}
+    for t in (1, threads):
+        s = ExplicitSolver(msh, STEEL, kinematics="hypoelastic", check_every=10**9, threads=t)
+        rng = np.random.default_rng(msh.comm.rank)
+        s.v.x.array[:] = 1e-3 * rng.standard_normal(s.v.x.array.shape)
+        s.v.x.scatter_forward()
+        solvers[t] = s
+    dt = 0.9 * solvers[1].stable_dt()
+    times = _timed_alternating(msh.comm, {t: (lambda s=s: s.advance(dt, steps))
+                                          for t, s in solvers.items()}, 1, rounds)
+    return {"threads": threads, "step_1_thread_us": 1e6 * times[1] / steps,
+            "step_threads_us": 1e6 * times[threads] / steps,
+            "speedup": times[1] / times[threads],
+            "shared_node_fraction": solvers[threads]._parted.shared_fraction}
 
 
 def _measure(msh, kinematics: str, steps: int, rounds: int) -> dict:
@@ -150,8 +199,9 @@ def run(args) -> int:
 
     from fem.errors import InputError
 
-    if args.cells < 100 or args.steps < 1 or args.repeat < 1:
-        raise InputError("--cells must be >= 100, --steps >= 1 and --repeat >= 1")
+    if args.cells < 100 or args.steps < 1 or args.repeat < 1 or args.threads < 1:
+        raise InputError("--cells must be >= 100, --steps >= 1, --repeat >= 1 and "
+                         "--threads >= 1")
     from hybrid.benchmarks import memory as mm
     comm = MPI.COMM_WORLD
     baseline = mm.rss_bytes()              # interpreter and libraries, before the mesh
@@ -170,6 +220,9 @@ def run(args) -> int:
         dofs = comm.allreduce(3 * msh.geometry.x.shape[0], op=MPI.SUM)
         result[f"streamed_bytes_per_dof_{path}"] = streamed
         result[f"bandwidth_fraction_{path}"] = (dofs * streamed / times["step"]) / (bandwidth * comm.size)
+    if args.threads > 1:
+        result["hypoelastic_threads"] = _measure_threads(msh, args.steps, args.repeat,
+                                                         args.threads)
     result["peak_rss_bytes"] = comm.allreduce(mm.peak_rss_bytes(), op=MPI.SUM)
     result["baseline_rss_bytes"] = comm.allreduce(baseline, op=MPI.SUM)
     # what the mesh, both solvers and their operators held at the peak, per dof (the gmsh
@@ -201,6 +254,12 @@ def run(args) -> int:
                       f"{p} {result[f'streamed_bytes_per_dof_{p}']:.0f} B/dof "
                       f"({100 * result[f'bandwidth_fraction_{p}']:.0f} % of the limit)"
                       for p in result["paths"]))
+            if "hypoelastic_threads" in result:
+                t = result["hypoelastic_threads"]
+                print(f"hypoelastic step on {t['threads']} threads: {t['step_threads_us']:.1f} "
+                      f"us against {t['step_1_thread_us']:.1f} us on one ({t['speedup']:.2f}x; "
+                      f"{100 * t['shared_node_fraction']:.1f} % of the nodes on the parts' "
+                      "cuts; rounds alternating)")
             print("stable_dt (computed once per solver, SLEPc): "
                   + ", ".join(f"{p} {result[f'stable_dt_over_step_{p}']:.0f} steps"
                               for p in result["paths"]))

@@ -48,7 +48,7 @@ def test_bench_lab_error_versus_time_lines():
 
 def test_bench_fem_json_memory_and_stable_step():
     p = subprocess.run(HYBRID + ["bench", "fem", "--cells", "2000", "--steps", "3", "--repeat", "1",
-                                 "--mesh", "structured", "--json"],
+                                 "--mesh", "structured", "--threads", "2", "--json"],
                        capture_output=True, text=True, timeout=600)
     assert p.returncode == 0, p.stderr
     out = json.loads(p.stdout)
@@ -62,3 +62,8 @@ def test_bench_fem_json_memory_and_stable_step():
         assert out[f"stable_dt_over_step_{path}"] > 0
     assert out["streamed_bytes_per_dof_linear"] > out["streamed_bytes_per_dof_hypoelastic"]
     assert out["peak_rss_bytes"] > out["baseline_rss_bytes"] > 0
+    # the threaded step, timed alternating with one thread (a ratio only: no bound on a
+    # shared machine); the parts' cuts hold a minority of the nodes
+    t = out["hypoelastic_threads"]
+    assert t["threads"] == 2 and t["speedup"] > 0 and t["step_threads_us"] > 0
+    assert 0 < t["shared_node_fraction"] < 0.5

@@ -16,6 +16,9 @@ from mca.kernels.contacts import CUTOFF_RTOL, find_contact_candidates
 from mca.reference_contacts import (adjacency_reference, candidate_pairs_reference,
                                     carry_history_reference)
 
+# several numba threads: make test runs these apart from its parallel workers
+pytestmark = pytest.mark.threads
+
 
 def _as_set(i, j):
     return set(zip(np.asarray(i).tolist(), np.asarray(j).tolist()))

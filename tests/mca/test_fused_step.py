@@ -16,6 +16,9 @@ from mca import reference
 from mca.materials import STEEL, Material
 from mca.system import Body, System
 
+# several numba threads: make test runs these apart from its parallel workers
+pytestmark = pytest.mark.threads
+
 VISCOUS = Material(K=STEEL.K, G=STEEL.G, rho=STEEL.rho, name="viscous", eta_n=50.0, eta_t=30.0)
 
 
