@@ -64,8 +64,10 @@ def main(argv=None) -> int:
         parser.print_help()
         return 0 if not argv else 2
     input_errors = _input_error_types()
+    from mca.kernels.warm import CompileTally
     try:
-        return int(args.func(args) or 0)
+        with CompileTally(what=f"hybrid {args.command}"):
+            return int(args.func(args) or 0)
     except input_errors as exc:
         print(f"hybrid {args.command}: error: {exc}", file=sys.stderr)
         return 2

@@ -3,6 +3,7 @@ package (kernelcache): a cached kernel reading a constant of a sibling module, a
 that sibling changed, is re-compiled, not loaded stale. Reproduces the defect numba has
 without it (numba stamps a function with its own file only): the second process below
 printed 1 (stale) with plain numba caching, 2 with the package stamp."""
+import json
 import os
 import subprocess
 import sys
@@ -83,3 +84,25 @@ def test_a_second_process_starts_without_compiling_and_the_first_says_it_compile
     t1, t2 = float(first.stdout), float(second.stdout)
     print(f"time to the first steps: cold {t1:.1f} s, warm {t2:.1f} s")
     assert t2 < 0.25 * t1
+
+
+MODAL = ["modal", "--model", "mca", "--packing", "sc", "--d", "0.025", "--rotation", "explicit",
+         "--shape", "box", "--size", "1,0.1,0.1", "--material", "E=210e9,nu=0.3,rho=7800",
+         "--fixed", "x-min", "--modes", "2", "--json"]
+
+
+def test_the_command_says_how_much_of_it_was_compilation(tmp_path):
+    """Every ``hybrid`` command tallies numba's compile time (mca/kernels/warm.CompileTally),
+    the kernels the ColdStart notices do not name included: ``hybrid modal --model mca``
+    compiles only lattice and sorting kernels (no notice of its own). Measured: first
+    process 17 functions in 3.0 s of 4.3 s; the second compiles nothing and prints nothing."""
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"))
+    runs = [subprocess.run([sys.executable, "-m", "hybrid.cli", *MODAL], env=env,
+                           capture_output=True, text=True, check=True) for _ in range(2)]
+    first, second = runs
+    line = next(x for x in first.stderr.splitlines() if x.startswith("numba compiled"))
+    n, seconds = int(line.split()[2]), float(line.split(" in ")[1].split()[0])
+    assert n >= 5 and seconds >= 1.0, line
+    assert "hybrid modal" in line and "later runs load them from the cache" in line
+    assert "numba compiled" not in second.stderr, second.stderr
+    assert json.loads(first.stdout)["frequencies_hz"] == json.loads(second.stdout)["frequencies_hz"]

@@ -69,3 +69,58 @@ class ColdStart:
             except OSError:
                 pass              # a read-only cache: the notice repeats, nothing else
         return False
+
+
+class CompileTally:
+    """``with CompileTally() as tally:`` around a whole command: numba's compile time inside
+    it (outermost "numba:compile" events, so nested compiles count once) and how many
+    functions were compiled. On exit, if that time reaches ``threshold`` s, one line on
+    ``stream`` says how much of the command was compilation and that later runs of the same
+    configuration load it from the cache — the kernels the ``ColdStart`` notices do not name
+    (lattice, contact search, sorting) included."""
+
+    def __init__(self, threshold: float = 1.0, stream=None, what: str = "this command"):
+        self.threshold = float(threshold)
+        self.stream = stream if stream is not None else sys.stderr
+        self.what = what
+        self.compile_s = 0.0
+        self.functions = 0
+
+    def _add(self, seconds: float) -> None:
+        self.compile_s += seconds
+
+    def __enter__(self):
+        import time
+
+        from numba.core import event
+
+        tally = self
+
+        class _Count(event.Listener):
+            def on_start(self, ev):
+                pass
+
+            def on_end(self, ev):
+                tally.functions += 1
+
+        self._count = _Count()
+        event.register("numba:compile", self._count)
+        self._timer = event.install_timer("numba:compile", self._add)
+        self._timer.__enter__()
+        self._t0 = time.perf_counter()
+        return self
+
+    def __exit__(self, exc_type, exc, tb):
+        import time
+
+        from numba.core import event
+
+        self._timer.__exit__(exc_type, exc, tb)
+        event.unregister("numba:compile", self._count)
+        wall = time.perf_counter() - self._t0
+        if self.compile_s >= self.threshold:
+            print(f"numba compiled {self.functions} functions in {self.compile_s:.1f} s of "
+                  f"{self.what}'s {wall:.1f} s (first run of this configuration with this "
+                  "source on this machine; later runs load them from the cache)",
+                  file=self.stream, flush=True)
+        return False
