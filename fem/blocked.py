@@ -284,6 +284,16 @@ def _block_force_only(G, S, F, sg, nb, r2k, r4m):
 
 
 @njit(**JIT)
+def step_constants(dt, lmbda, mu, jaumann):
+    """The block arithmetic's scalars: (dt/2, dt/4 or 0 without the Jaumann rotation, λ dt,
+    μ dt, 2 μ dt, 1/(2 (λ + 2μ/3)), 1/(4 μ))."""
+    h = 0.5 * dt
+    hw = 0.5 * h if jaumann else 0.0
+    return (h, hw, lmbda * dt, mu * dt, 2.0 * mu * dt, 1.0 / (2.0 * (lmbda + 2.0 * mu / 3.0)),
+            1.0 / (4.0 * mu))
+
+
+@njit(**JIT)
 def hypoelastic_step_force_blocked(cells, x, v, dt, lmbda, mu, sign6, sigma, f, jaumann,
                                    parts=3):
     """``kernels.hypoelastic_step_force`` in SIMD blocks (same arguments and results to
@@ -300,11 +310,7 @@ def hypoelastic_step_force_blocked(cells, x, v, dt, lmbda, mu, sign6, sigma, f, 
     nc = cells.shape[0]
     cf, xf, vf = cells.reshape(-1), x.reshape(-1), v.reshape(-1)
     sf, ff = sigma.reshape(-1), f.reshape(-1)
-    r2k = 1.0 / (2.0 * (lmbda + 2.0 * mu / 3.0))
-    r4m = 1.0 / (4.0 * mu)
-    h = 0.5 * dt
-    hw = 0.5 * h if jaumann else 0.0
-    ldt, m1, m2 = lmbda * dt, mu * dt, 2.0 * mu * dt
+    h, hw, ldt, m1, m2, r2k, r4m = step_constants(dt, lmbda, mu, jaumann)
     G = np.empty(18 * R)
     S = np.empty(6 * R)
     F = np.zeros(11 * R)

@@ -28,7 +28,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from fem.blocked import B, JIT, R, _block_step, _gather
+from fem.blocked import B, JIT, R, _block_step, _gather, step_constants
 
 
 def split_parts(cells: np.ndarray, n_nodes: int, n_parts: int):
@@ -103,11 +103,7 @@ def hypoelastic_step_force_parts(cells, x, v, dt, lmbda, mu, sign6, sigma, f, ja
     n_parts = bounds.shape[0] - 1
     cf, xf, vf = cells.reshape(-1), x.reshape(-1), v.reshape(-1)
     sf, ff = sigma.reshape(-1), f.reshape(-1)
-    r2k = 1.0 / (2.0 * (lmbda + 2.0 * mu / 3.0))
-    r4m = 1.0 / (4.0 * mu)
-    h = 0.5 * dt
-    hw = 0.5 * h if jaumann else 0.0
-    ldt, m1, m2 = lmbda * dt, mu * dt, 2.0 * mu * dt
+    h, hw, ldt, m1, m2, r2k, r4m = step_constants(dt, lmbda, mu, jaumann)
     for p in prange(n_parts):
         G = np.empty(18 * R)
         S = np.empty(6 * R)
