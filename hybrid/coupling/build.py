@@ -1,6 +1,7 @@
 """Build a coupled model of a box body from a ``partition.Layout``.
 
-layout → lattice over zone ∪ overlap (one body of automata, weights set) → gmsh mesh of the
+layout → lattice over zone ∪ overlap (one body of automata, weights set; on the layout's
+mirror planes the plane automata held and weighted, hybrid.coupling.mirror) → gmsh mesh of the
 body with the zone as a hole and the overlap as a volume → continuum solver weighted by
 1 − α → tied automata located in the mesh (P1 weights) → ties → ``HybridModel``.
 
@@ -11,7 +12,7 @@ and reproduce linear fields), at most a fraction of an automaton beyond the cavi
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
@@ -28,7 +29,8 @@ from mca.errors import InputError
 class HybridModel:
     """A coupled model: ``system`` (mca.system.System), ``solver`` (fem ExplicitSolver),
     ``step`` (CoupledStep: advance, energies, checkpoint), ``layout``, ``weights``
-    (AutomataWeights), ``mesh`` (fem.mesh_io.TaggedMesh), ``interpolation`` (N, sparse)."""
+    (AutomataWeights), ``mesh`` (fem.mesh_io.TaggedMesh), ``interpolation`` (N, sparse),
+    ``mirror`` ([(axis, automata indices)] of the layout's mirror planes)."""
 
     layout: Layout
     system: object
@@ -38,6 +40,7 @@ class HybridModel:
     overlap_nodes: np.ndarray
     interpolation: object
     step: CoupledStep
+    mirror: list = field(default_factory=list)
 
     def stable_dt(self) -> float:
         return self.step.stable_dt()
@@ -120,7 +123,7 @@ def build_hybrid(layout: Layout, material, packing: str = "sc", *, rotation: str
             raise InputError(f"coupling: an automaton of an extra body at {where} m lies in "
                              "the overlap (extra bodies must stay outside the coupled body, "
                              "beyond a zone face on its surface)")
-    system.set_weights(weights.mass, weights.pair)
+    mirror = _mirror(layout, system, weights, rotation, coupled)
     mesh = build_mesh("box-with-cavity", **layout.mesh_parameters())
     solver = ExplicitSolver(mesh.mesh, FemMaterial(material.rho, material.K, material.G),
                             conditions, mesh.facet_tags, mesh.names,
@@ -140,7 +143,27 @@ def build_hybrid(layout: Layout, material, packing: str = "sc", *, rotation: str
         step.damping = build_damping(layout, system, solver, damping_rows, damping, step.dt,
                                      candidates=free, reference=damping_reference,
                                      pool=coupled)
-    return HybridModel(layout, system, solver, mesh, weights, nodes, N, step)
+    return HybridModel(layout, system, solver, mesh, weights, nodes, N, step, mirror)
+
+
+def _mirror(layout, system, weights, rotation, coupled) -> list:
+    """Overlap weights into the system; on the layout's mirror planes (if any) the plane
+    automata held (normal velocity, in-plane spins) and their weights times the symmetry
+    weights (hybrid.coupling.mirror). Returns the [(axis, indices)] of the planes."""
+    if not layout.mirror:
+        system.set_weights(weights.mass, weights.pair)
+        return []
+    from hybrid.coupling import mirror
+
+    b_lo = np.asarray(layout.body[0], float)
+    sets = mirror.plane_sets(system.reference_positions, [(ax, b_lo[ax]) for ax in layout.mirror],
+                             layout.d, among=coupled)
+    mirror.hold_planes(system, sets, rotation)
+    s_a, s_ab = mirror.plane_weights(system.n, sets, system.pair_i, system.pair_j)
+    mass, pair, many_body = mirror.combined_weights(weights, s_a, s_ab, system.pair_i,
+                                                    system.pair_j)
+    system.set_weights(mass, pair, many_body_weight=many_body)
+    return sets
 
 
 def tie_interpolation(solver, points: np.ndarray, d: float):

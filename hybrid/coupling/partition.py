@@ -13,6 +13,12 @@ With ``overlap_rows`` whole rows and a simple-cubic packing the zone's faces fal
 two rows of centres. The mesh is the body with Z as a hole and Ω_b as its own volume
 (``meshes.builders.box_with_cavity``), elements of size ``h_overlap`` in the shell graded
 to ``h`` in the continuum.
+
+Mirror planes (``mirror``): a lower body face on a symmetry plane of the problem (the Lamb
+problem's quarter cube) instead carries the first row of centres on the plane itself, as a
+mirror plane of the lattice through a site must; the zone touches that face, and the plane
+automata share their volume with their mirror images (hybrid.coupling.mirror: held normal
+velocity, weight ½ per plane).
 """
 from __future__ import annotations
 
@@ -49,6 +55,8 @@ class Layout:
         h_overlap: element size in the overlap shell (m), ≤ δ (default: d, the only choice
             that keeps waves down to 4 d from reflecting off the mesh, design/coupling.md).
         grading: distance over which the size grows from h_overlap to h (m, default 2δ).
+        mirror: axes (0, 1, 2) whose lower body face is a symmetry plane through the first
+            row of centres (the zone must touch it); default none.
     """
 
     body: tuple
@@ -58,6 +66,7 @@ class Layout:
     h: float
     h_overlap: float | None = None
     grading: float | None = None
+    mirror: tuple = ()
 
     def __post_init__(self):
         b_lo, b_hi = _box(self.body, "body")
@@ -86,6 +95,12 @@ class Layout:
         if np.any(extent < 3 * self.d - tol):
             raise InputError(f"d: the discrete region {extent.tolist()} m holds fewer than 3 "
                              f"automata of d = {self.d:g} m across")
+        for ax in self.mirror:
+            if ax not in (0, 1, 2) or list(self.mirror).count(ax) > 1:
+                raise InputError(f"mirror: expected distinct axes among 0, 1, 2, got {self.mirror!r}")
+            if abs(z_lo[ax] - b_lo[ax]) > tol:
+                raise InputError(f"mirror: the zone must touch the symmetry plane "
+                                 f"{'xyz'[ax]} = {b_lo[ax]:g} m (its lower face is at {z_lo[ax]:g} m)")
         if np.all(np.abs(self.shell_box[0] - b_lo) < tol) and np.all(np.abs(self.shell_box[1] - b_hi) < tol):
             raise InputError("zone: the zone and its overlap fill the whole body; no continuum left")
 
@@ -108,9 +123,13 @@ class Layout:
 
     @property
     def lattice_box(self):
-        """(lo, hi) of the automata's centres: the shell box moved in by d/2 (m)."""
+        """(lo, hi) of the automata's centres: the shell box moved in by d/2 (m), except on
+        a mirror plane, which carries the first row of centres."""
         lo, hi = self.shell_box
-        return lo + 0.5 * self.d, hi - 0.5 * self.d
+        lo = lo + 0.5 * self.d
+        for ax in self.mirror:
+            lo[ax] -= 0.5 * self.d
+        return lo, hi - 0.5 * self.d
 
     def ramp(self, kind: str = "linear") -> BoxRamp:
         """The weight α(x) of this layout: 1 in the zone, 0 on the shell's outer faces; 1

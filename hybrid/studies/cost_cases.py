@@ -253,7 +253,7 @@ CASES = {
          "rotation": Knob(_choice(*ROTATIONS), "explicit"),
          "dt_factor": Knob(_positive(), 0.5, FINER_SMALLER, "time step over the stable step"),
          "size": Knob(_positive(), 0.09, help="edge of the quarter cube (m)"),
-         "model": Knob(_choice("mca", "fem"), "mca")},
+         "model": Knob(_choice("mca", "fem", "hybrid"), "mca")},
         run_lamb, "analytic", "surface_rms",
         "Lamb's problem, steel quarter cube: front speeds and surface displacement vs closed form",
         columns=(("steps", "steps", 1),)),

@@ -47,7 +47,15 @@ def register(sub) -> None:
     p.add_argument("--d", type=float, default=2.5e-3, help="automaton size in m (default 2.5e-3)")
     p.add_argument("--model", default="mca", choices=("mca", "fem", "hybrid"),
                    help="mca (default): automata of size --d; fem: P1 tetrahedra of edge --d, "
-                        "absorbing outer faces; hybrid: not available yet")
+                        "absorbing outer faces; hybrid: automata in a zone around the source "
+                        "(--zone-size), P1 tetrahedra of edge --d beyond an overlap of "
+                        "--overlap-rows rows, absorbing outer faces")
+    p.add_argument("--zone-size", type=float, default=None, metavar="M",
+                   help="--model hybrid: extent of the discrete zone from the source along x, "
+                        "y and down, in m (whole rows of automata: the centres within it; "
+                        "default 0.3 * --size)")
+    p.add_argument("--overlap-rows", type=int, default=None,
+                   help="--model hybrid: overlap thickness in automaton rows (default 4)")
     p.add_argument("--material", default=STEEL_TEXT,
                    help="K=..,G=..,rho=.. or E=..,nu=..,rho=.. or vp=..,vs=..,rho=.. (SI; default "
                         "the seed's steel)")
@@ -76,9 +84,10 @@ def register(sub) -> None:
 def run(args) -> int:
     from mca.materials import parse_material
     material = parse_material(args.material, name="steel" if args.material == STEEL_TEXT else "material")
-    if args.model == "hybrid":
-        raise InputError("--model: 'hybrid' (automata near the source, FEM beyond) is not "
-                         "available yet for the Lamb problem: use mca or fem")
+    if args.model != "hybrid":
+        for key, value in (("--zone-size", args.zone_size), ("--overlap-rows", args.overlap_rows)):
+            if value is not None:
+                raise InputError(f"{key}: only with --model hybrid")
     for key, value in (("--pulse-duration", args.pulse_duration), ("--force", args.force)):
         if not value > 0:
             raise InputError(f"{key}: must be > 0, got {value}")
@@ -90,7 +99,8 @@ def run(args) -> int:
                               size=args.size, d=args.d, duration=args.pulse_duration,
                               force=args.force, weighted=args.symmetry == "weighted",
                               dt_factor=args.dt_factor, snapshot_time=args.snapshot_time,
-                              model=args.model)
+                              model=args.model, zone_size=args.zone_size,
+                              overlap_rows=4 if args.overlap_rows is None else args.overlap_rows)
     if args.probe_series is not None:
         write_probe_series(args.probe_series, study)
         result["probe_series"] = str(args.probe_series)
@@ -105,9 +115,14 @@ def run(args) -> int:
 
 def run_study(material, packing="sc", rotation="explicit", size=SEED_SIZE, d=2.5e-3,
               duration=5e-6, force=1e4, weighted=True, dt_factor=0.5,
-              snapshot_time=None, model="mca") -> tuple:
+              snapshot_time=None, model="mca", zone_size=None, overlap_rows=4,
+              dt=None, damping_rows=0, damping=0.0) -> tuple:
     """Build and run the quarter cube (``model`` 'mca': automata of size ``d``; 'fem': P1
-    tetrahedra of edge ``d``), pick the fronts, compare with the closed form.
+    tetrahedra of edge ``d``; 'hybrid': automata within ``zone_size`` (m) of the source,
+    an overlap of ``overlap_rows``, P1 tetrahedra of edge ``d`` beyond), pick the fronts,
+    compare with the closed form. ``dt`` (s, hybrid only) replaces ``dt_factor`` times the
+    coupled stable step; ``damping_rows``, ``damping`` (hybrid only): a fine-scale damping
+    layer of the zone (hybrid.coupling.damping, lattice reference), off by default.
     Returns (result dict, the Study with the record for the writers)."""
     from hybrid.studies.lamb_analytic import rayleigh_speed, surface_displacement
     from hybrid.studies.lamb_arrivals import clean_time
@@ -123,8 +138,20 @@ def run_study(material, packing="sc", rotation="explicit", size=SEED_SIZE, d=2.5
         run_pulse = run_fem_pulse
     elif kind == "mca":
         model = build_quarter(material, packing, rotation, size, d, symmetry_weights=weighted)
+    elif kind == "hybrid":
+        from hybrid.studies.lamb_hybrid import build_hybrid_quarter, run_hybrid_pulse
+        if not weighted:
+            raise InputError("--symmetry: the hybrid model weights its plane automata "
+                             "(symmetry weight times overlap weight); 'rollers' is mca only")
+        model = build_hybrid_quarter(material, packing, rotation, size, d, zone_size=zone_size,
+                                     overlap_rows=overlap_rows, damping_rows=damping_rows,
+                                     damping=damping, dt_factor=dt_factor)
+
+        def run_pulse(model, force, duration, t_end, snapshot_time, dt_factor):
+            return run_hybrid_pulse(model, force, duration, t_end, snapshot_time=snapshot_time,
+                                    dt_factor=dt_factor, dt=dt)
     else:
-        raise InputError(f"--model: mca or fem, got {kind!r}")
+        raise InputError(f"--model: mca, fem or hybrid, got {kind!r}")
     v_p, v_s = material.v_p, material.v_s
     v_r = rayleigh_speed(v_s, material.nu)
     clean = {p.name: clean_time(p.position, size, v_p) for p in model.probes}
@@ -142,9 +169,11 @@ def run_study(material, packing="sc", rotation="explicit", size=SEED_SIZE, d=2.5
     main_lobe = _main_lobe_speed(study, v_r)
     far = surface[-1].name
     analytic = {"p": v_p, "s": v_s, "rayleigh": v_r}
+    sources = getattr(model, "probe_sources", {})
     result = {
         "model": kind, "packing": model.packing, "rotation": model.rotation,
-        "symmetry": ("weighted" if weighted else "rollers") if kind == "mca" else "rollers",
+        "symmetry": {"mca": "weighted" if weighted else "rollers", "fem": "rollers",
+                     "hybrid": "weighted automata, rollers on the continuum"}[kind],
         "size_m": size, "d_m": d,
         "material": {"K": material.K, "G": material.G, "rho": material.rho, "nu": material.nu},
         "pulse": {"shape": "sine dome", "duration_s": duration, "force_N": force,
@@ -161,7 +190,9 @@ def run_study(material, packing="sc", rotation="explicit", size=SEED_SIZE, d=2.5
         "arrivals": arrivals,
         "probes": [{"name": p.name, "kind": p.kind, "position_m": p.position.tolist(),
                     "r_m": p.r, "theta_deg": float(np.degrees(p.theta)),
-                    "clean_until_s": clean[p.name]} for p in model.probes],
+                    "clean_until_s": clean[p.name],
+                    "read_from": sources.get(p.name, "continuum" if kind == "fem" else "automaton")}
+                   for p in model.probes],
         "steps": record.steps, "dt_s": record.dt, "t_end_s": float(record.t[-1]),
         "snapshot_time_s": record.snapshot_time,
         "wall_s": {"build": model.build_s, "run": record.run_s, "closed_form": closed_s,
@@ -169,6 +200,9 @@ def run_study(material, packing="sc", rotation="explicit", size=SEED_SIZE, d=2.5
     }
     if kind == "mca":
         result.update(automata=int(model.system.n), physics=model.system.physics().as_dict())
+    elif kind == "hybrid":
+        result.update(_hybrid_description(model))
+        result["wall_s"]["coupling_phases"] = dict(model.model.step.wall)
     else:
         solver = model.solver
         result.update(nodes=int(solver.n_owned_nodes), cells=int(solver.n_cells),
@@ -176,6 +210,25 @@ def run_study(material, packing="sc", rotation="explicit", size=SEED_SIZE, d=2.5
                       faces={"x-min": "roller", "y-min": "roller", "x-max": "absorbing",
                              "y-max": "absorbing", "z-min": "absorbing", "z-max": "free"})
     return result, study
+
+
+def _hybrid_description(model) -> dict:
+    """Sizes, zone, faces and probe sources of a lamb_hybrid.HybridQuarter."""
+    hm, solver = model.model, model.solver
+    return {
+        "automata": int(hm.system.n), "tied_automata": int(len(hm.weights.tied)),
+        "cells": int(solver.n_cells), "nodes": int(solver.n_owned_nodes),
+        "overlap_nodes": int(len(hm.overlap_nodes)), "kinematics": solver.kinematics,
+        "zone": {"size_m": model.zone_size, "rows": model.rows,
+                 "overlap_rows": model.overlap_rows, "overlap_m": model.overlap_rows * model.d,
+                 "element_size_m": hm.layout.h, "damping_layer": hm.step.damping is not None},
+        "probe_sources": dict(model.probe_sources),
+        "max_tie_residual": hm.step.max_residual,
+        "physics": hm.system.physics().as_dict(),
+        "faces": {"x-min": "roller (automata: held u_x, weight 1/2)",
+                  "y-min": "roller (automata: held u_y, weight 1/2)", "x-max": "absorbing",
+                  "y-max": "absorbing", "z-min": "absorbing", "z-max": "free"},
+    }
 
 
 class Study:
@@ -311,6 +364,8 @@ def write_figures(folder, study, result) -> dict:
         raise InputError(f"--output: {out} exists and is not a folder")
     out.mkdir(parents=True, exist_ok=True)
     tag = f"{result['packing']}-{result['rotation']}"
+    if result["model"] == "hybrid":       # not the MCA run's files of the same packing
+        tag = f"hybrid-{tag}"
     files = {"surface_displacement": str(surface_png(out / f"lamb-surface-{tag}.png", study, result))}
     if study.record.snapshot_time is not None:
         files["snapshot"] = str(snapshot_png(out / f"lamb-velocity-y0-{tag}.png", study, result))
@@ -318,8 +373,10 @@ def write_figures(folder, study, result) -> dict:
 
 
 def _print(r) -> None:
-    what = (f"{r['automata']} automata" if r["model"] == "mca"
-            else f"{r['nodes']} nodes, {r['cells']} cells")
+    what = {"mca": lambda: f"{r['automata']} automata",
+            "fem": lambda: f"{r['nodes']} nodes, {r['cells']} cells",
+            "hybrid": lambda: (f"{r['automata']} automata ({r['tied_automata']} tied) within "
+                               f"{r['zone']['size_m']:g} m of the source, {r['cells']} cells")}[r["model"]]()
     print(f"lamb: {r['model']} {r['packing']} rotation {r['rotation']} ({r['symmetry']} symmetry "
           f"planes), quarter cube {r['size_m']:g} m, d {r['d_m']:g} m, {what}, "
           f"{r['steps']} steps of {r['dt_s']:.3g} s, {r['wall_s']['total']:.1f} s")

@@ -132,26 +132,18 @@ def build_quarter(material, packing: str = "sc", rotation: str = "explicit",
 
 
 def _symmetry_planes(system, x_plane, y_plane, rotation) -> None:
-    """u_x = 0 (and ω_y = ω_z = 0) on X = 0; u_y = 0 (and ω_x = ω_z = 0) on Y = 0."""
-    system.prescribe_velocity(x_plane, (0.0, 0.0, 0.0), components=(0,))
-    system.prescribe_velocity(y_plane, (0.0, 0.0, 0.0), components=(1,))
-    if rotation == "explicit":
-        # bc_mask columns 3..5 are the spin components (kernels/integrate.kick, col 3)
-        system.bc_mask[np.ix_(x_plane, [4, 5])] = 1.0
-        system.bc_mask[np.ix_(y_plane, [3, 5])] = 1.0
-        system.bc_vel[np.ix_(x_plane, [4, 5])] = 0.0
-        system.bc_vel[np.ix_(y_plane, [3, 5])] = 0.0
+    """u_x = 0 (and ω_y = ω_z = 0) on X = 0; u_y = 0 (and ω_x = ω_z = 0) on Y = 0
+    (hybrid.coupling.mirror.hold_planes, shared with the hybrid variant)."""
+    from hybrid.coupling.mirror import hold_planes
+    hold_planes(system, [(0, x_plane), (1, y_plane)], rotation)
 
 
 def _symmetry_weights(system, x_plane, y_plane) -> None:
     """w_a = ½ per symmetry plane through automaton a, w_ab = ½ per plane holding both ends
-    of bond ab (the fraction of its mirror orbit the quarter holds)."""
-    on = np.zeros((system.n, 2), bool)
-    on[x_plane, 0] = True
-    on[y_plane, 1] = True
-    w_a = 0.5 ** on.sum(axis=1)
-    both = on[system.pair_i] & on[system.pair_j]
-    w_ab = 0.5 ** both.sum(axis=1)
+    of bond ab (the fraction of its mirror orbit the quarter holds; hybrid.coupling.mirror)."""
+    from hybrid.coupling.mirror import plane_weights
+    w_a, w_ab = plane_weights(system.n, [(0, x_plane), (1, y_plane)], system.pair_i,
+                              system.pair_j)
     system.set_weights(w_a, w_ab, many_body_weight=w_a)
 
 

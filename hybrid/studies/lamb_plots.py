@@ -20,7 +20,9 @@ def _figure(width: float, height: float):
 
 
 def snapshot_png(path, study, result) -> Path:
-    """|v| (m/s) of the automata on Y = 0 at the snapshot time, x right and z up (mm)."""
+    """|v| (m/s) of the automata on Y = 0 at the snapshot time, x right and z up (mm) (the
+    continuum's nodes instead where the model has them: fem, hybrid beyond the overlap's
+    middle)."""
     from hybrid.results.folder import atomic_write
     rec = study.record
     x, z, speed = rec.snapshot_xyz[:, 0] * MM, rec.snapshot_xyz[:, 2] * MM, rec.snapshot_speed
@@ -48,7 +50,9 @@ def surface_png(path, study, result) -> Path:
     fig = _figure(7.0, 2.6 * len(probes))
     for k, p in enumerate(probes):
         ax = fig.add_subplot(len(probes), 1, k + 1)
-        ax.plot(rec.t * US, -study.component(p, (0, 0, 1)), label="automata")
+        label = {"fem": "P1 continuum", "hybrid": f"hybrid ({result.get('probe_sources', {}).get(p.name, 'automaton')})"}
+        ax.plot(rec.t * US, -study.component(p, (0, 0, 1)),
+                label=label.get(result["model"], "automata"))
         ax.plot(rec.t * US, study.closed[p.name], "--", label="closed form (Kausel 2013)")
         ax.axvline(study.clean[p.name] * US, color="grey", lw=0.8, label="first reflection")
         ax.set_ylabel("u along load (m)")

@@ -127,9 +127,15 @@ FAST = dict(size=0.09, d=2.5e-3)
 
 
 @pytest.fixture(scope="module")
-def sc_explicit():
+def sc_explicit_run():
+    """(result, Study) of the SC explicit-rotation automata on the fast instance."""
     from hybrid.studies.lamb import run_study
-    return run_study(STEEL, "sc", "explicit", **FAST)[0]
+    return run_study(STEEL, "sc", "explicit", **FAST)
+
+
+@pytest.fixture(scope="module")
+def sc_explicit(sc_explicit_run):
+    return sc_explicit_run[0]
 
 
 @pytest.fixture(scope="module")
@@ -220,7 +226,6 @@ def test_cli_json_csv_and_figures(tmp_path, capsys):
 
 @pytest.mark.parametrize("argv, key", [
     (["--size", "0.01"], "--size"),
-    (["--model", "hybrid"], "--model"),
     (["--pulse-duration", "0"], "--pulse-duration"),
     (["--material", "K=1e9,rho=7800"], "--material"),
 ])
@@ -228,6 +233,127 @@ def test_cli_refuses_bad_input(argv, key, capsys):
     from hybrid.cli import main
     assert main(["study", "lamb", "--size", "0.04"] + argv) == 2
     assert key in capsys.readouterr().err
+
+
+# ---------------------------------------------------------------- the hybrid model
+@pytest.fixture(scope="module")
+def hybrid_run(sc_explicit_run):
+    """(result, Study) of the hybrid quarter cube on the fast instance (default zone: 11 rows,
+    26.25 mm; overlap 4 rows; P1 of 2.5 mm beyond), at the automata run's step so that the
+    two records share their samples."""
+    from hybrid.studies.lamb import run_study
+    return run_study(STEEL, "sc", "explicit", model="hybrid", dt=sc_explicit_run[1].record.dt,
+                     **FAST)
+
+
+def test_hybrid_fronts_at_the_material_speeds(hybrid_run):
+    """The fronts through the overlap: P between two continuum probes, S from an overlap
+    automaton into the continuum, Rayleigh from a zone automaton to an overlap automaton."""
+    r = hybrid_run[0]
+    assert r["probe_sources"] == {"surface_0.25": "zone", "surface_0.5": "overlap",
+                                  "depth_0.35": "overlap", "depth_0.6": "continuum",
+                                  "depth_0.95": "continuum"}
+    err = r["relative_errors"]
+    # measured: P -0.53 %, S +0.69 %, Rayleigh +2.25 % (the acceptance: 3 %; the Rayleigh
+    # pair mixes the automata's pick offset at 21 mm with the continuum's at 46 mm: with
+    # both probes in a zone of 0.045 m the hybrid gives the automata's -1.38 %)
+    assert abs(err["p"]) < 0.03 and abs(err["s"]) < 0.03 and abs(err["rayleigh"]) < 0.03
+
+
+def test_hybrid_surface_displacement_against_the_closed_form(hybrid_run):
+    r = hybrid_run[0]
+    assert r["surface_displacement_probe"] == "surface_0.5"
+    assert r["surface_displacement_rms_error"] < 0.06                  # measured 0.0515
+    near = r["surface_displacement"]["surface_0.25"]
+    assert near["rms_error"] < 0.068                                   # measured 0.0587
+
+
+def test_hybrid_follows_the_automata_at_a_zone_probe(hybrid_run, sc_explicit_run):
+    """Equivalence with the full MCA cube at the zone's surface probe (r = 21 mm, 4.5 rows
+    inside the zone's faces): the vertical displacement over the clean record (t < 27.8 µs,
+    before the full cube's far faces can answer), same lattice, same steps."""
+    (_, hyb), (_, mca) = hybrid_run, sc_explicit_run
+    assert hyb.record.dt == mca.record.dt
+    probe = next(p for p in mca.model.probes if p.name == "surface_0.25")
+    keep = mca.record.t < mca.clean[probe.name]
+    u_mca = mca.component(probe, (0, 0, 1))[keep]
+    u_hyb = hyb.component(next(p for p in hyb.model.probes if p.name == probe.name),
+                          (0, 0, 1))[:len(keep)][keep]
+    # until the first waves come back from the overlap (t < 11 µs, the main lobe of the
+    # Rayleigh pulse included) the two agree to 7e-4 of the peak
+    early = mca.record.t[keep] < 11e-6
+    scale = np.abs(u_mca).max()
+    assert np.abs(u_hyb - u_mca)[early].max() / scale < 2e-3           # measured 7.3e-4
+    # over the whole clean record: the short waves the overlap's mesh sends back
+    rms = np.sqrt(np.mean((u_hyb - u_mca) ** 2)) / scale
+    assert rms < 0.075                                                 # measured 0.0279
+
+
+def test_hybrid_masses_tile_the_quarter_cube():
+    """The automata's weighted masses (symmetry weight ½ per plane times the overlap's α)
+    and the continuum's (1 − α) lumped masses add up to the quarter cube's ρ V: the
+    continuum's top face at z = d/2 where the top row of automata ends, the plane automata
+    half inside."""
+    from hybrid.studies.lamb_hybrid import build_hybrid_quarter
+    size = 0.04
+    m = build_hybrid_quarter(STEEL, size=size, d=2.5e-3)
+    s, f = m.system, m.solver
+    total = s.mass.sum() + f.m[0::3][:f.n_owned_nodes].sum()
+    # measured +1.38e-3: the centre-sampled α of the automata overestimates ∫ α ρ by 1 % on
+    # the ramp's kinks (the max-norm ramp is concave there); the top face at z = 0 would add
+    # ~+5e-3, the plane automata unweighted ~+1e-2
+    assert abs(total / (STEEL.rho * size ** 3) - 1) < 4e-3
+    # the plane automata: held normal velocity, weight ½ (¼ on the axis) times α
+    x_plane = dict(m.model.mirror)[0]
+    assert np.all(s.bc_mask[x_plane, 0] == 1.0)
+    w = s.mass / (STEEL.rho * 2.5e-3 ** 3)
+    alpha = m.model.weights.mass
+    on_axis = np.abs(s.reference_positions[x_plane, 1]) < 1e-9
+    assert np.allclose(w[x_plane], np.where(on_axis, 0.25, 0.5) * alpha[x_plane])
+
+
+def test_cli_hybrid_json_csv_and_figures(tmp_path, capsys):
+    from hybrid.cli import main
+    csv_path, out = tmp_path / "probes.csv", tmp_path / "figs"
+    rc = main(["study", "lamb", "--model", "hybrid", "--size", "0.04", "--json",
+               "--probe-series", str(csv_path), "--output", str(out)])
+    assert rc == 0
+    r = json.loads(capsys.readouterr().out)
+    for key in ("measured_speeds", "analytic_speeds"):
+        assert set(r[key]) == {"p", "s", "rayleigh"}
+    assert r["model"] == "hybrid" and 0 < r["surface_displacement_rms_error"] < 1
+    assert r["automata"] == 729 and r["tied_automata"] > 0 and r["cells"] > 0
+    assert r["zone"]["rows"] == 5 and set(r["wall_s"]) >= {"build", "run", "total"}
+    assert set(r["probe_sources"].values()) <= {"zone", "overlap", "continuum"}
+    header = csv_path.read_text().splitlines()[0].split(",")
+    assert any(h.startswith("depth_0.95_uz_m@x=") for h in header)
+    assert set(r["figures"]) == {"surface_displacement", "snapshot"}
+    for path in r["figures"].values():
+        assert "hybrid-sc-explicit" in path
+        with open(path, "rb") as fh:
+            assert fh.read(8) == b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.mark.parametrize("argv, key, words", [
+    (["--zone-size", "0.05"], "--zone-size", "smaller than the cube"),
+    (["--zone-size", "0.004"], "--zone-size", "at least 3"),
+    (["--zone-size", "0.03"], "--zone-size", "no continuum"),
+    (["--zone-size", "0.03", "--overlap-rows", "1"], "--overlap-rows", "at least 2"),
+    (["--dt-factor", "1"], "--dt-factor", "(0, 1)"),
+    (["--symmetry", "rollers"], "--symmetry", "mca only"),
+])
+def test_cli_hybrid_refuses_bad_zone(argv, key, words, capsys):
+    """Refused before anything is built (exit 2), the message naming the flag."""
+    from hybrid.cli import main
+    assert main(["study", "lamb", "--size", "0.04", "--model", "hybrid"] + argv) == 2
+    err = capsys.readouterr().err
+    assert key in err and words in err
+
+
+def test_cli_zone_flags_need_the_hybrid_model(capsys):
+    from hybrid.cli import main
+    assert main(["study", "lamb", "--size", "0.04", "--zone-size", "0.01"]) == 2
+    assert "--zone-size" in capsys.readouterr().err
 
 
 # ---------------------------------------------------------------- slow: medium instance
