@@ -400,3 +400,14 @@ def test_quarter_cube_reproduces_the_full_half_space():
     u_quarter = rec.u[:, k, 2]
     diff = np.sqrt(np.mean((u_quarter - u_full) ** 2, axis=0)) / np.abs(u_full).max(axis=0)
     assert np.all(diff < 0.025), diff          # measured 0.0116, 0.0115 (r = 21 and 46 mm)
+
+
+@pytest.mark.slow
+def test_hybrid_medium_cube_fronts_within_three_percent():
+    """0.15 m quarter cube, default zone (19 rows, 46.25 mm: 12 167 automata, 6335 tied,
+    940 553 cells). Measured: P +0.16 %, S +1.99 %, Rayleigh +1.38 %, RMS 0.043 at 75 mm
+    (the automata: 0.045), 0.050 at 37 mm (129 s, 85 of them meshing; 1.6 GB)."""
+    from hybrid.studies.lamb import run_study
+    r = run_study(STEEL, "sc", "explicit", size=0.15, d=2.5e-3, model="hybrid")[0]
+    assert all(abs(v) < 0.03 for v in r["relative_errors"].values())
+    assert r["surface_displacement_rms_error"] < 0.05
