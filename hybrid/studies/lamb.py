@@ -18,6 +18,11 @@ a sine dome of ``--pulse-duration`` (5 µs), pushes at the origin on the top fac
 
 With rotation the MCA medium carries a Rayleigh wave and the packings agree; without it
 (``--rotation none``) the seed finds no Rayleigh wave and packing-dependent fronts.
+
+``--model fem`` runs the same cube on P1 tetrahedra (hybrid.studies.lamb_fem), ``--model
+hybrid`` automata in a zone of ``--zone-size`` around the source and P1 tetrahedra beyond an
+overlap of ``--overlap-rows`` (hybrid.studies.lamb_hybrid; ``probe_sources`` in the result
+says which probe reads which model).
 """
 from __future__ import annotations
 
@@ -68,7 +73,8 @@ def register(sub) -> None:
                    help="symmetry planes: rollers with the plane automata's mass and in-plane "
                         "bonds weighted 1/2 per plane (default), or plain rollers")
     p.add_argument("--dt-factor", type=float, default=0.5,
-                   help="time step as a fraction of the stable step (default 0.5)")
+                   help="time step as a fraction of the stable step (default 0.5; hybrid: of the "
+                        "coupled model's, below 1)")
     p.add_argument("--snapshot-time", type=float, default=None,
                    help="time of the velocity snapshot in s (default 40e-6 * size / 0.25)")
     p.add_argument("--probe-series", default=None, metavar="CSV",
@@ -392,6 +398,8 @@ def _print(r) -> None:
                  else f"{lobe['speed']:.1f} m/s ({lobe['relative_error']:+.2%})")
     print(f"  Rayleigh criterion on the closed form: {cf:.1f} m/s; main lobe against the closed "
           f"form: {lobe_text}")
+    if r["model"] == "hybrid":
+        print("  probes read from: " + ", ".join(f"{k} {v}" for k, v in r["probe_sources"].items()))
     for key, note in r["arrivals"]["notes"].items():
         print(f"  {key}: {note}")
     e = r["surface_displacement"][r["surface_displacement_probe"]]
