@@ -136,10 +136,11 @@ class ExplicitSolver:
             volume physical groups (e.g. ``TaggedMesh.cell_tags``, ``.volume_ids()``), for
             ``cells_in`` / ``nodes_in``.
         threads: numba threads of the hypoelastic step (fem/threaded.py: the rank's cells
-            cut into that many contiguous parts, on top of MPI's ranks). 1 (default): the
-            one-thread kernel, nothing parallel compiled. Results differ from one thread's
-            by round-off at the nodes on the parts' cuts; for a given count they are
-            deterministic. The linear path (PETSc's K u) is not threaded.
+            cut into that many contiguous parts, on top of MPI's ranks) and of the vector
+            updates. 1 (default): the one-thread kernels, nothing parallel compiled. Results
+            differ from one thread's by round-off at the nodes on the parts' cuts and in the
+            energy sums; for a given count they are deterministic. The linear path's K u
+            (PETSc) is not threaded.
 
     Attributes (public): ``u``, ``v`` dolfinx Functions (m, m/s; v at t - dt/2), ``sigma``
     (nc, 6) cell Cauchy stress (Pa, Voigt xx yy zz yz xz xy), ``t`` (s), ``step``, ``X``
@@ -736,7 +737,8 @@ class ExplicitSolver:
         dt_v = 0.5 * (self._dt_last + dt) if self._dt_last > 0.0 else dt
         ha = 0.5 * self.alpha * dt_v
         c_new = 1.0 / (1.0 + ha)
-        kernels.velocity_update(v, vo, fi, fe, fv, self.inv_m, dt_v, 1.0 - ha, c_new)
+        (kernels if self._parted is None else self._parted).velocity_update(
+            v, vo, fi, fe, fv, self.inv_m, dt_v, 1.0 - ha, c_new)
         self._dashpots(dt_v, v, vo, fi, fe, fv)
         self._impose_velocities(t + 0.5 * dt, v)
         # (dt, dt_v, force booked per unit impulse (1/s), corrected?)
@@ -757,7 +759,7 @@ class ExplicitSolver:
             self._impose_velocities(t + 0.5 * dt, v)
         dt_old = self._dt_last if self._dt_last > 0.0 else dt
         extra = self._constraint_works(dt_v, dt_old, dt, v, vo, fi, fe, fv)
-        ke, w, vv = kernels.displacement_update_and_power(
+        ke, w, vv = (kernels if self._parted is None else self._parted).displacement_update_and_power(
             self._ua, self._x.reshape(-1), v, vo, fi, fe, fv, self.m, dt_old, dt,
             self.alpha, 3 * self.n_owned_nodes)
         if extra is not None:

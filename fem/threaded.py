@@ -13,7 +13,9 @@ No two threads may add into one node at once, so the nodes are split once at set
   own row of a small buffer (``slot`` maps the node to its column), and after the parallel
   loop the rows are added into ``f`` in part order.
 
-So there is one parallel region per step, no atomics and no colouring, and the result is
+The step's two vector updates (velocity, then displacement with the energy sums) run on
+the same threads (``velocity_update_parallel``, ``displacement_update_and_power_parallel``).
+So there is one parallel region per pass, no atomics and no colouring, and the result is
 deterministic for a given ``T``: exclusive nodes get bit-for-bit the one-thread sums, shared
 nodes the same terms summed part by part (round-off apart from the one-thread kernel), the
 energy is summed in part order. The buffer holds the cut's nodes only (a few per cent of the
@@ -141,6 +143,74 @@ def hypoelastic_step_force_parts(cells, x, v, dt, lmbda, mu, sign6, sigma, f, ja
     return first_bad, total / 6.0
 
 
+@njit(parallel=True, **JIT)
+def velocity_update_parallel(v, v_old, f_int, f_ext, f_visc, inv_m, dt, c_old, c_new):
+    """``fem.kernels.velocity_update`` over threads (elementwise: the same bits)."""
+    for i in prange(v.shape[0]):
+        vo = v[i]
+        v_old[i] = vo
+        v[i] = (c_old * vo + dt * (f_ext[i] - f_int[i] - f_visc[i]) * inv_m[i]) * c_new
+
+
+@njit(parallel=True, **JIT)
+def displacement_update_and_power_parallel(u, x, v, v_old, f_int, f_ext, f_visc, m, dt_old, dt,
+                                           alpha, n_owned):
+    """``fem.kernels.displacement_update_and_power`` over threads: the same updates, the
+    sums reduced per thread (round-off apart from the one-thread sums; deterministic for a
+    given thread count)."""
+    ke = 0.0
+    vv = 0.0
+    w0 = 0.0
+    w1 = 0.0
+    w2 = 0.0
+    w3 = 0.0
+    w4 = 0.0
+    w5 = 0.0
+    ho, h = 0.5 * dt_old, 0.5 * dt
+    for i in prange(n_owned):
+        vi = v[i]
+        vo = v_old[i]
+        fd = f_visc[i] + alpha * m[i] * 0.5 * (vo + vi)
+        ke += 0.5 * m[i] * vo * vi
+        w0 += ho * vo * f_int[i]
+        w1 += h * vi * f_int[i]
+        w2 += ho * vo * f_ext[i]
+        w3 += h * vi * f_ext[i]
+        w4 += ho * vo * fd
+        w5 += h * vi * fd
+        vv += vi * vi
+    for i in prange(u.shape[0]):
+        u[i] += dt * v[i]
+        x[i] += dt * v[i]
+    w = np.empty(6)
+    w[0], w[1], w[2], w[3], w[4], w[5] = w0, w1, w2, w3, w4, w5
+    return ke, w, vv
+
+
+class Threads:
+    """``with Threads(n):`` numba's thread count set to ``n`` (at most NUMBA_NUM_THREADS)
+    for the block, the previous count restored after it."""
+
+    def __init__(self, n: int):
+        self.n = int(n)
+
+    def __enter__(self):
+        import numba
+
+        self.outer = numba.get_num_threads()
+        self.want = min(self.n, numba.config.NUMBA_NUM_THREADS)
+        if self.outer != self.want:
+            numba.set_num_threads(self.want)
+        return self
+
+    def __exit__(self, *exc):
+        import numba
+
+        if self.outer != self.want:
+            numba.set_num_threads(self.outer)
+        return False
+
+
 class PartedStep:
     """The threaded hypoelastic step's set-up and scratch for one solver's cells.
 
@@ -163,16 +233,17 @@ class PartedStep:
         return self.shared.size / max(self.slot.size, 1)
 
     def __call__(self, cells, x, v, dt, lmbda, mu, sign6, sigma, f, jaumann):
-        import numba
-
-        outer = numba.get_num_threads()
-        want = min(self.threads, numba.config.NUMBA_NUM_THREADS)
-        if outer != want:
-            numba.set_num_threads(want)
-        try:
+        with Threads(self.threads):
             return hypoelastic_step_force_parts(cells, x, v, dt, lmbda, mu, sign6, sigma, f,
                                                 jaumann, self.bounds, self.slot, self.shared,
                                                 self.buf, self.energy, self.bad)
-        finally:
-            if outer != want:
-                numba.set_num_threads(outer)
+
+    def velocity_update(self, *args):
+        """``fem.kernels.velocity_update`` on this step's threads."""
+        with Threads(self.threads):
+            velocity_update_parallel(*args)
+
+    def displacement_update_and_power(self, *args):
+        """``fem.kernels.displacement_update_and_power`` on this step's threads."""
+        with Threads(self.threads):
+            return displacement_update_and_power_parallel(*args)

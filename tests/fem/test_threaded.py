@@ -132,3 +132,32 @@ def test_threads_refused(bad):
     msh, ft, ids = _box((2, 1, 1))
     with pytest.raises(InputError, match="threads"):
         ExplicitSolver(msh, STEEL, kinematics="hypoelastic", threads=bad)
+
+
+def test_threaded_vector_updates_match_the_one_thread_kernels():
+    """The velocity update elementwise (the same bits); the displacement update to one
+    rounding of u + dt v (the loops' remainders may or may not fuse the multiply-add:
+    measured 7 of 3001 entries differ, the largest by 0.93 of the rounding bound below),
+    its energy sums reduced per thread (measured 4.6e-18, 1.5e-16, 3.6e-16 of their
+    magnitudes)."""
+    from fem import kernels
+    from fem.threaded import (displacement_update_and_power_parallel,
+                              velocity_update_parallel)
+    rng = np.random.default_rng(5)
+    n = 3001
+    v, vo, fi, fe, fv, inv_m, m, u, x = (rng.standard_normal(n) for _ in range(9))
+    a = [arr.copy() for arr in (v, vo)]
+    b = [arr.copy() for arr in (v, vo)]
+    kernels.velocity_update(a[0], a[1], fi, fe, fv, inv_m, 1e-3, 0.99, 0.98)
+    velocity_update_parallel(b[0], b[1], fi, fe, fv, inv_m, 1e-3, 0.99, 0.98)
+    assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])
+    ua, xa, ub, xb = u.copy(), x.copy(), u.copy(), x.copy()
+    ka, wa, va = kernels.displacement_update_and_power(ua, xa, v, vo, fi, fe, fv, m, 1e-3,
+                                                       1.1e-3, 0.3, n - 7)
+    kb, wb, vb = displacement_update_and_power_parallel(ub, xb, v, vo, fi, fe, fv, m, 1e-3,
+                                                        1.1e-3, 0.3, n - 7)
+    for a_, b_ in ((ua, ub), (xa, xb)):
+        assert np.all(np.abs(a_ - b_) <= 2.3e-16 * (np.abs(a_) + 1.1e-3 * np.abs(v)))
+    scale = np.sum(np.abs(m * vo * v))                  # the sums' own magnitude
+    assert abs(ka - kb) <= 2e-17 * scale and abs(va - vb) <= 5e-16 * np.sum(v * v)
+    assert np.abs(wa - wb).max() <= 1e-15 * np.abs(wa).max()
