@@ -145,8 +145,11 @@ def run_lamb(k: dict) -> dict:
     from hybrid.studies.lamb import STEEL_TEXT, run_study
 
     mat = parse_material(STEEL_TEXT, name="steel")
+    hybrid = k["model"] == "hybrid"
     result, _ = run_study(mat, packing=k["packing"], rotation=k["rotation"], size=k["size"],
-                          d=k["d"], dt_factor=k["dt_factor"], model=k["model"])
+                          d=k["d"], dt_factor=k["dt_factor"], model=k["model"],
+                          zone_size=k["zone"] * k["size"] if hybrid else None,
+                          far_h=k["far_h"] * k["d"] if hybrid else None)
     rel = result["relative_errors"]
     errors = {"p": rel["p"], "s": rel["s"], "rayleigh": rel["rayleigh"],
               "surface_rms": result["surface_displacement_rms_error"]}
@@ -253,7 +256,11 @@ CASES = {
          "rotation": Knob(_choice(*ROTATIONS), "explicit"),
          "dt_factor": Knob(_positive(), 0.5, FINER_SMALLER, "time step over the stable step"),
          "size": Knob(_positive(), 0.09, help="edge of the quarter cube (m)"),
-         "model": Knob(_choice("mca", "fem", "hybrid"), "mca")},
+         "model": Knob(_choice("mca", "fem", "hybrid"), "mca"),
+         "zone": Knob(_positive(), 0.3, FINER_LARGER,
+                      "model hybrid: discrete zone's extent over the cube's edge"),
+         "far_h": Knob(_positive(), 1.0, FINER_SMALLER,
+                       "model hybrid: element size beyond the overlap over d")},
         run_lamb, "analytic", "surface_rms",
         "Lamb's problem, steel quarter cube: front speeds and surface displacement vs closed form",
         columns=(("steps", "steps", 1),)),

@@ -131,6 +131,9 @@ def build_hybrid_quarter(material, packing: str = "sc", rotation: str = "explici
     if int(overlap_rows) != overlap_rows or overlap_rows < 2:
         raise InputError(f"--overlap-rows: at least 2 whole rows, got {overlap_rows!r}")
     overlap_rows = int(overlap_rows)
+    if h is not None and not (np.isfinite(h) and d <= h <= size / 4):
+        raise InputError(f"--far-mesh-size: between d = {d:g} m and a quarter of the cube "
+                         f"({size / 4:g} m), got {h}")
     rows = zone_rows(size, d, zone_size, overlap_rows)
     surface_fractions = SURFACE_FRACTIONS if surface_fractions is None else surface_fractions
     depth_fractions = DEPTH_FRACTIONS if depth_fractions is None else depth_fractions

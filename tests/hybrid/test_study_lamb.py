@@ -341,6 +341,8 @@ def test_cli_hybrid_json_csv_and_figures(tmp_path, capsys):
     (["--zone-size", "0.03", "--overlap-rows", "1"], "--overlap-rows", "at least 2"),
     (["--dt-factor", "1"], "--dt-factor", "(0, 1)"),
     (["--symmetry", "rollers"], "--symmetry", "mca only"),
+    (["--far-mesh-size", "0.001"], "--far-mesh-size", "between d"),
+    (["--far-mesh-size", "0.02"], "--far-mesh-size", "between d"),
 ])
 def test_cli_hybrid_refuses_bad_zone(argv, key, words, capsys):
     """Refused before anything is built (exit 2), the message naming the flag."""
@@ -354,6 +356,8 @@ def test_cli_zone_flags_need_the_hybrid_model(capsys):
     from hybrid.cli import main
     assert main(["study", "lamb", "--size", "0.04", "--zone-size", "0.01"]) == 2
     assert "--zone-size" in capsys.readouterr().err
+    assert main(["study", "lamb", "--size", "0.04", "--far-mesh-size", "0.005"]) == 2
+    assert "--far-mesh-size" in capsys.readouterr().err
 
 
 # ---------------------------------------------------------------- slow: medium instance
