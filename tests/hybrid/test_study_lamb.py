@@ -189,6 +189,20 @@ def test_fcc_with_rotation_fronts_and_packing_agreement(fcc_explicit, sc_explici
     assert fcc_explicit["surface_displacement_rms_error"] < 0.33
 
 
+def test_fcc_with_rotation_rayleigh_front_within_three_percent_on_a_longer_baseline():
+    """The acceptance's 3 % for FCC's Rayleigh front, on the smallest cube that meets it.
+    FCC's front is picked late at short baselines (its soft free surface, see above): at
+    d = 2.5 mm measured −3.03 % (0.09 m), −2.40 % (0.12 m, this test: 157 216 automata,
+    ~55 s), −2.05 % (0.15 m, slow tier); a finer d at 0.09 m does not help (−5.02 % at
+    2 mm), which points to the baseline between the surface probes, not the resolution.
+    P +0.41 %, S +0.70 %."""
+    from hybrid.studies.lamb import run_study
+    r = run_study(STEEL, "fcc", "explicit", size=0.12, d=2.5e-3)[0]
+    err = r["relative_errors"]
+    assert abs(err["p"]) < 0.012 and abs(err["s"]) < 0.021          # measured +0.41, +0.70 %
+    assert abs(err["rayleigh"]) < 0.03                               # measured -2.40 %
+
+
 def test_fem_variant_same_fronts():
     """The continuum (P1 tetrahedra of edge 2.5 mm, rollers on the symmetry planes,
     absorbing outer faces) through the same probes and criteria."""
