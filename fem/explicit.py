@@ -267,9 +267,11 @@ class ExplicitSolver:
         self.vol6 = kernels.signed_volumes6(self.cells, self.X)   # signed 6 V (m^3)
         self.sign6 = np.sign(self.vol6)
         self._parted = None            # the threaded hypoelastic step (threads > 1)
+        self._vectors = kernels            # velocity_update, displacement_update_and_power
         if self.threads > 1:
             from fem.threaded import PartedStep
-            self._parted = PartedStep(self._cells_u, self.n_nodes, self.threads)
+            self._parted = self._vectors = PartedStep(self._cells_u, self.n_nodes,
+                                                      self.threads)
 
     def _setup_weight(self, weight, floor, quadrature):
         """The continuum weight (fem/weights.py) and the per-cell force weights: the kernels'
@@ -737,7 +739,7 @@ class ExplicitSolver:
         dt_v = 0.5 * (self._dt_last + dt) if self._dt_last > 0.0 else dt
         ha = 0.5 * self.alpha * dt_v
         c_new = 1.0 / (1.0 + ha)
-        (kernels if self._parted is None else self._parted).velocity_update(
+        self._vectors.velocity_update(
             v, vo, fi, fe, fv, self.inv_m, dt_v, 1.0 - ha, c_new)
         self._dashpots(dt_v, v, vo, fi, fe, fv)
         self._impose_velocities(t + 0.5 * dt, v)
@@ -759,7 +761,7 @@ class ExplicitSolver:
             self._impose_velocities(t + 0.5 * dt, v)
         dt_old = self._dt_last if self._dt_last > 0.0 else dt
         extra = self._constraint_works(dt_v, dt_old, dt, v, vo, fi, fe, fv)
-        ke, w, vv = (kernels if self._parted is None else self._parted).displacement_update_and_power(
+        ke, w, vv = self._vectors.displacement_update_and_power(
             self._ua, self._x.reshape(-1), v, vo, fi, fe, fv, self.m, dt_old, dt,
             self.alpha, 3 * self.n_owned_nodes)
         if extra is not None:

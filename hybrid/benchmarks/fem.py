@@ -57,19 +57,7 @@ def _mesh(kind: str, cells: int, comm):
 def _timed(comm, fn, reps: int, rounds: int) -> float:
     """Wall seconds per call: median over ``rounds`` rounds of ``reps`` calls (each round's
     time the max over ranks), after one warm-up call."""
-    import statistics
-
-    from mpi4py import MPI
-
-    fn()
-    per_round = []
-    for _ in range(rounds):
-        comm.Barrier()
-        start = time.perf_counter()
-        for _ in range(reps):
-            fn()
-        per_round.append(comm.allreduce((time.perf_counter() - start) / reps, op=MPI.MAX))
-    return statistics.median(per_round)
+    return _timed_alternating(comm, {"only": fn}, reps, rounds)["only"]
 
 
 def _timed_alternating(comm, fns: dict, reps: int, rounds: int) -> dict:
