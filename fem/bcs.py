@@ -117,6 +117,11 @@ class FaceGeometry:
     area: np.ndarray        # (nn,) sum of A/3 of the face's triangles at each node (m^2)
     normal_area: np.ndarray  # (nn, 3) sum of n A/3 (outward unit normal n) (m^2)
     nnt_area: np.ndarray    # (nn, 6) sum of (n n^T) A/3, Voigt xx yy zz yz xz xy (m^2)
+    #: with per-cell impedances (several materials): (nn,) sum of rho vS A/3 and (nn, 6)
+    #: sum of rho (vP - vS) (n n^T) A/3 over the face's triangles, each with its cell's
+    #: rho, vP, vS (kg/s); else None
+    shear_impedance_area: np.ndarray | None = None
+    normal_impedance_nnt: np.ndarray | None = None
 
 
 @dataclass
@@ -195,13 +200,16 @@ def sum_to_owners(V, arr: np.ndarray) -> np.ndarray:
     return out
 
 
-def face_geometry(V, facet_tags, tag: int, vertex_to_node: np.ndarray, X: np.ndarray) -> FaceGeometry:
+def face_geometry(V, facet_tags, tag: int, vertex_to_node: np.ndarray, X: np.ndarray,
+                  impedance=None) -> FaceGeometry:
     """Lumped areas, area-weighted normals and n n^T of the facets tagged ``tag``.
 
     Args:
         V: P1 vector space. facet_tags: dolfinx MeshTags of dimension 2.
         tag: the face's tag value. vertex_to_node: (nv,) vertex -> node map.
         X: (nn, 3) node coordinates (m).
+        impedance: optional (n_local_cells, 2) rho vS and rho (vP - vS) per cell (kg/(m^2 s)):
+            also lump them over the triangles, each with its own cell's values.
     """
     msh = V.mesh
     top = msh.topology
@@ -228,15 +236,23 @@ def face_geometry(V, facet_tags, tag: int, vertex_to_node: np.ndarray, X: np.nda
     a3 = (area / 3.0)[:, None]
     nnt = np.stack([n[:, 0] * n[:, 0], n[:, 1] * n[:, 1], n[:, 2] * n[:, 2],
                     n[:, 1] * n[:, 2], n[:, 0] * n[:, 2], n[:, 0] * n[:, 1]], axis=1)
-    row = np.concatenate([a3, a3 * n, a3 * nnt, np.zeros((len(own), 2))], axis=1)
-    acc = np.zeros((nn, 12))  # area, area*n (3), area*nn^T (6), pad to a multiple of 3
+    parts = [a3, a3 * n, a3 * nnt, np.zeros((len(own), 2))]
+    if impedance is not None:        # + rho vS A/3 (1), rho (vP - vS) nn^T A/3 (6), pad (2)
+        z = np.asarray(impedance, float)[cell]
+        parts += [a3 * z[:, :1], a3 * z[:, 1:2] * nnt, np.zeros((len(own), 2))]
+    row = np.concatenate(parts, axis=1)
+    acc = np.zeros((nn, row.shape[1]))  # area, area*n (3), area*nn^T (6), pad to a multiple of 3
     for k in range(3):
         np.add.at(acc, tri[:, k], row)
     acc = sum_to_owners(V, acc)
     touched = sum_to_owners(V, touched)
+    extra = {}
+    if impedance is not None:
+        extra = dict(shear_impedance_area=acc[:, 12].copy(),
+                     normal_impedance_nnt=acc[:, 13:19].copy())
     return FaceGeometry(nodes=np.flatnonzero(touched[:, 0] > 0).astype(np.int32),
                         area=acc[:, 0].copy(), normal_area=acc[:, 1:4].copy(),
-                        nnt_area=acc[:, 4:10].copy())
+                        nnt_area=acc[:, 4:10].copy(), **extra)
 
 
 def _normal_axis(name: str, geo: FaceGeometry, comm, n_owned: int) -> int:
@@ -276,7 +292,8 @@ def _velocity_field(name, cond, X):
 
 
 def build_boundary(V, facet_tags, face_ids: dict, conditions, rho: float, vP: float,
-                   vS: float, vertex_to_node: np.ndarray, X: np.ndarray) -> BoundaryData:
+                   vS: float, vertex_to_node: np.ndarray, X: np.ndarray,
+                   impedance=None) -> BoundaryData:
     """Resolve conditions on named faces into nodal data (see BoundaryData).
 
     Args:
@@ -284,6 +301,9 @@ def build_boundary(V, facet_tags, face_ids: dict, conditions, rho: float, vP: fl
         face_ids: ``{name: tag}``. conditions: iterable of Fixed/Roller/Velocity/Traction/
             Pressure/Absorbing. rho (kg/m^3), vP, vS (m/s): for the dashpots.
         vertex_to_node: (nv,) map; X: (nn, 3) node coordinates (m).
+        impedance: optional (n_local_cells, 2) per-cell rho vS, rho (vP - vS) (several
+            materials): the dashpots then take each triangle's own cell's values, not
+            rho, vP, vS.
 
     Raises:
         InputError: unknown face name (listing the known ones), empty face, bad component.
@@ -298,7 +318,7 @@ def build_boundary(V, facet_tags, face_ids: dict, conditions, rho: float, vP: fl
             if facet_tags is None or name not in face_ids:
                 known = ", ".join(sorted(face_ids or {})) or "none"
                 raise InputError(f"boundary: unknown face {name!r} (known faces: {known})")
-            geo = face_geometry(V, facet_tags, face_ids[name], vertex_to_node, X)
+            geo = face_geometry(V, facet_tags, face_ids[name], vertex_to_node, X, impedance)
             total = V.mesh.comm.allreduce(geo.area.sum(), op=_mpi_op("SUM"))
             if total <= 0.0:
                 raise InputError(f"boundary {name!r}: face tag {face_ids[name]} has no facets")
@@ -333,8 +353,12 @@ def build_boundary(V, facet_tags, face_ids: dict, conditions, rho: float, vP: fl
             loads.append(((-float(cond.value) * geo.normal_area).ravel(), cond.pulse))
         elif isinstance(cond, Absorbing):
             # C = rho A/3 [vS I + (vP - vS) n n^T], summed over the face's triangles
-            dash[:, :3] += rho * vS * geo.area[:, None]
-            dash += rho * (vP - vS) * geo.nnt_area
+            if impedance is None:
+                dash[:, :3] += rho * vS * geo.area[:, None]
+                dash += rho * (vP - vS) * geo.nnt_area
+            else:
+                dash[:, :3] += geo.shear_impedance_area[:, None]
+                dash += geo.normal_impedance_nnt
         else:
             raise InputError(f"boundary: unknown condition {cond!r}")
     dash_nodes = np.flatnonzero(np.any(dash != 0.0, axis=1)).astype(np.int32)

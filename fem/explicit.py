@@ -93,6 +93,20 @@ class Material:
 STEEL = Material(7800.0, 210e9 / (3 * (1 - 0.6)), 210e9 / 2.6)
 
 
+def _material_list(material, material_of) -> tuple:
+    """The solver's materials: (material,) or, with ``material_of``, the given sequence."""
+    if material_of is None:
+        if isinstance(material, (list, tuple)):
+            raise InputError("material: several materials need material_of (each cell's index)")
+        return (material,)
+    if not callable(material_of):
+        raise InputError(f"material_of: expected a callable of the cells' centroids, got {material_of!r}")
+    mats = tuple(material) if not isinstance(material, Material) else (material,)
+    if not mats or not all(hasattr(m, "rho") and hasattr(m, "lame") for m in mats):
+        raise InputError(f"material: with material_of, a sequence of fem.explicit.Material, got {material!r}")
+    return mats
+
+
 def choose_kinematics(requested: str, initial_stress, large_rotations: bool) -> tuple[str, str]:
     """Resolve ``"auto" | "linear" | "hypoelastic"`` to a path, with the reason (see module)."""
     if requested not in ("auto", "linear", "hypoelastic"):
@@ -135,6 +149,12 @@ class ExplicitSolver:
         cell_tags, volume_ids: dolfinx MeshTags of dimension 3 and ``{name: tag}`` of the
             volume physical groups (e.g. ``TaggedMesh.cell_tags``, ``.volume_ids()``), for
             ``cells_in`` / ``nodes_in``.
+        material_of: several materials (e.g. a coating on a substrate): ``material`` is then a
+            sequence of Materials and ``material_of`` a callable of the cells' centroids
+            (k, 3) (m) returning each cell's index into it (k,); density, moduli, stable
+            step, dashpots and stresses are per cell (DG0). The linear path only (the
+            hypoelastic kernels take one material): "auto" stays linear and raises
+            NumericalError where it would switch. None (default): one material.
         threads: numba threads of the hypoelastic step (fem/threaded.py: the rank's cells
             cut into that many contiguous parts, on top of MPI's ranks) and of the vector
             updates. 1 (default): the one-thread kernels, nothing parallel compiled. Results
@@ -161,12 +181,15 @@ class ExplicitSolver:
                  *, kinematics="auto", rayleigh=(0.0, 0.0), initial_stress=None,
                  large_rotations=False, objective=True, updated_geometry=True,
                  backend="numba", check_every=20, weight=None, weight_floor=None,
-                 weight_quadrature=None, cell_tags=None, volume_ids=None, threads=1):
+                 weight_quadrature=None, cell_tags=None, volume_ids=None, threads=1,
+                 material_of=None):
         from dolfinx import fem
 
         from fem import bcs, stable
 
-        self.msh, self.material, self.comm = msh, material, msh.comm
+        self.msh, self.comm = msh, msh.comm
+        self.materials = _material_list(material, material_of)
+        self.material = self.materials[0]      # the one material (the first of several)
         self.kinematics, self.kinematics_reason = choose_kinematics(
             kinematics, initial_stress, large_rotations)
         self._auto = kinematics == "auto"
@@ -182,9 +205,14 @@ class ExplicitSolver:
         if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or threads < 1:
             raise InputError(f"threads: a whole number >= 1, got {threads!r}")
         self.threads = int(threads)
+        if len(self.materials) > 1 and self.kinematics != "linear":
+            raise InputError("material: several materials need the linear path (kinematics "
+                             "'linear', or 'auto' without initial stress or large rotations); "
+                             "the hypoelastic step takes one material")
 
         self.V = fem.VectorFunctionSpace(msh, ("Lagrange", 1))
         self._setup_topology()
+        self._setup_materials(material_of)
         self.cell_tags, self.volume_ids = cell_tags, dict(volume_ids or {})
         self._setup_weight(weight, weight_floor, weight_quadrature)
         self.quality = stable.check_cells(self.cells, self.X, self.vol6, self.comm)
@@ -206,11 +234,12 @@ class ExplicitSolver:
         self._x = self.X.copy()            # current node positions X + u, (nn, 3) (m)
         self._user_force = np.zeros_like(self.v.x.array)
         self._setup_mass()
-        lm, mu = material.lame
+        lm, mu = self.material.lame
         self.lmbda, self.mu = lm, mu
+        m0 = self.material
         self.boundary = bcs.build_boundary(self.V, facet_tags, face_ids or {}, conditions,
-                                           material.rho, material.vP, material.vS,
-                                           self.vertex_to_node, self.X)
+                                           m0.rho, m0.vP, m0.vS, self.vertex_to_node, self.X,
+                                           self._cell_impedance)
         self._dashpot_c = self.boundary.dashpot_c
         if self.weight is not None and len(self.boundary.dashpot_nodes):
             # impedance of the weighted continuum: w rho c (nodal w)
@@ -274,6 +303,43 @@ class ExplicitSolver:
             self._parted = self._vectors = PartedStep(self._cells_u, self.n_nodes,
                                                       self.threads)
 
+    def _setup_materials(self, material_of):
+        """One material: plain constants. Several: each local cell's index (owned and
+        ghost cells, by centroid), DG0 Functions of rho, K, G for the forms and the
+        cells' impedances for the dashpots."""
+        self.cell_material = None           # (n_all,) index into self.materials, or None
+        self._rho, self._Kc, self._Gc = self.material.rho, self.material.K, self.material.G
+        self._cell_impedance = None
+        if material_of is None:
+            return
+        from dolfinx import fem
+
+        top = self.msh.topology
+        n_all = self.n_cells + top.index_map(3).num_ghosts
+        gdm = self.msh.geometry.dofmap.array.reshape(-1, 4)[:n_all]
+        centroids = self.msh.geometry.x[gdm].mean(axis=1)
+        try:
+            idx = np.asarray(material_of(centroids))
+        except Exception as exc:      # a user callable: say which argument failed
+            raise InputError(f"material_of: the callable failed on the cells' centroids: {exc}") from exc
+        if idx.shape != (n_all,) or not np.issubdtype(idx.dtype, np.integer):
+            raise InputError(f"material_of: expected ({n_all},) integer indices, got shape "
+                             f"{idx.shape} of {idx.dtype}")
+        if idx.size and (idx.min() < 0 or idx.max() >= len(self.materials)):
+            raise InputError(f"material_of: indices must lie in 0..{len(self.materials) - 1}, "
+                             f"got {int(idx.min())}..{int(idx.max())}")
+        self.cell_material = idx.astype(np.int64)
+        Q = fem.FunctionSpace(self.msh, ("DG", 0))
+        cell_dof = Q.dofmap.list.array[:n_all]
+        funcs = []
+        for attr in ("rho", "K", "G"):
+            f = fem.Function(Q, name=attr)
+            f.x.array[cell_dof] = np.array([getattr(m, attr) for m in self.materials])[idx]
+            funcs.append(f)
+        self._rho, self._Kc, self._Gc = funcs
+        tab = np.array([[m.rho * m.vS, m.rho * (m.vP - m.vS)] for m in self.materials])
+        self._cell_impedance = tab[idx]
+
     def _setup_weight(self, weight, floor, quadrature):
         """The continuum weight (fem/weights.py) and the per-cell force weights: the kernels'
         orientation signs scaled by the cell weight (forces and stored energy are linear in
@@ -294,9 +360,12 @@ class ExplicitSolver:
     def _setup_mass(self):
         from fem.forms import lumped_mass
 
-        rho = self.material.rho
+        rho = self._rho
         w = self.weight
         if w is not None and w.p1_function is None:      # quadrature-sampled weight
+            if self.cell_material is not None:
+                raise InputError("weight_quadrature: not with several materials (use the "
+                                 "P1 weight, weight_quadrature=None)")
             from dolfinx import fem
 
             self._m_vec = fem.Function(self.V).vector.copy()
@@ -364,7 +433,7 @@ class ExplicitSolver:
             from fem.forms import stiffness_form
 
             self._K = fpetsc.assemble_matrix(fem.form(stiffness_form(
-                self.V, self.material.K, self.material.G, self._weight_ufl())))
+                self.V, self._Kc, self._Gc, self._weight_ufl())))
             self._K.assemble()
         return self._K
 
@@ -412,7 +481,7 @@ class ExplicitSolver:
         geom[:] = saved + self.u.x.array.reshape(-1, 3)[self.geom_to_node]
         try:
             K = fpetsc.assemble_matrix(fem.form(stiffness_form(
-                self.V, self.material.K, self.material.G, self._weight_ufl())))
+                self.V, self._Kc, self._Gc, self._weight_ufl())))
             K.assemble()
         finally:
             geom[:] = saved
@@ -957,6 +1026,11 @@ class ExplicitSolver:
             g = self.comm.allreduce(kernels.max_displacement_gradient(
                 self.cells, self.X, self.u.x.array.reshape(-1, 3)), op=MPI.MAX)
             self.max_gradient = max(self.max_gradient, g)
+            if self._auto and g > AUTO_SWITCH_GRADIENT and len(self.materials) > 1:
+                raise NumericalError(
+                    f"step {self.step}: displacement gradient {g:.3g} beyond the linear path's "
+                    f"{AUTO_SWITCH_GRADIENT:g}; a solver of several materials stays on the "
+                    "linear path (the hypoelastic step takes one material)")
             if self._auto and g > AUTO_SWITCH_GRADIENT and self._sub is not None:
                 raise NumericalError(
                     f"step {self.step}: displacement gradient {g:.3g} beyond the linear path's "
@@ -1222,8 +1296,15 @@ class ExplicitSolver:
         """Cauchy stress per owned cell, (nc, 3, 3) (Pa); linear path: Hooke of sym grad u."""
         if self.kinematics == "linear":
             s6 = np.empty((self.n_cells, 6))
-            kernels.small_strain_stress(self.cells, self.X, self.u.x.array.reshape(-1, 3),
-                                        self.lmbda, self.mu, s6)
+            u3 = self.u.x.array.reshape(-1, 3)
+            if self.cell_material is None:
+                kernels.small_strain_stress(self.cells, self.X, u3, self.lmbda, self.mu, s6)
+            else:
+                for k, mat in enumerate(self.materials):
+                    sel = np.flatnonzero(self.cell_material[: self.n_cells] == k)
+                    part = np.empty((len(sel), 6))
+                    kernels.small_strain_stress(self.cells[sel], self.X, u3, *mat.lame, part)
+                    s6[sel] = part
             return _tensor(s6)
         return _tensor(self.sigma)
 

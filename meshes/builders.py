@@ -143,7 +143,7 @@ def refined_box(gmsh, size, h: float, zones=(), origin=(0.0, 0.0, 0.0)) -> dict:
 
 def box_with_cavity(gmsh, size, h: float, cavity, shell: float, h_fine: float | None = None,
                     grading: float | None = None, keep_cavity: bool = False,
-                    origin=(0.0, 0.0, 0.0)) -> dict:
+                    origin=(0.0, 0.0, 0.0), layers=()) -> dict:
     """Box with a box-shaped cavity (where a discrete region sits) and an overlap shell around it.
 
     The shell is the cavity grown by ``shell`` on every side, clipped to the outer box; it is
@@ -159,11 +159,15 @@ def box_with_cavity(gmsh, size, h: float, cavity, shell: float, h_fine: float | 
         grading: distance over which the size grows from ``h_fine`` to ``h`` (default ``2 shell``).
         keep_cavity: mesh the cavity as its own volume group instead of leaving a hole.
         origin: lower corner of the outer box (m).
+        layers: heights z (m) strictly inside the box where the mesh must not cross a
+            plane (an interface of two materials): the box is cut there, so every cell lies
+            on one side (the volume groups are unchanged).
     """
     from fem.errors import InputError
 
     size = _check_positive("size", size)
     (h, shell) = _check_positive("mesh-size/shell", [h, shell])
+    layers = sorted(float(z) for z in layers)
     lo = [float(o) for o in origin]
     hi = [o + s for o, s in zip(lo, size)]
     c_lo, c_hi = [float(v) for v in cavity[0]], [float(v) for v in cavity[1]]
@@ -180,7 +184,13 @@ def box_with_cavity(gmsh, size, h: float, cavity, shell: float, h_fine: float | 
     outer = occ.addBox(*lo, *size)
     shell_box = occ.addBox(*s_lo, *[b - a for a, b in zip(s_lo, s_hi)])
     cav = occ.addBox(*c_lo, *[b - a for a, b in zip(c_lo, c_hi)])
-    occ.fragment([(3, outer)], [(3, shell_box), (3, cav)])
+    z0, z1 = float(origin[2]), float(origin[2]) + size[2]
+    if any(not z0 + eps < z < z1 - eps for z in layers):
+        raise InputError(f"layers: heights {layers!r} must lie strictly inside the box "
+                         f"(z from {z0:g} to {z1:g} m)")
+    slabs = [occ.addBox(lo[0], lo[1], a, size[0], size[1], b - a)
+             for a, b in zip([z0, *layers], [*layers, z1])] if layers else []
+    occ.fragment([(3, outer)], [(3, shell_box), (3, cav), *((3, t) for t in slabs)])
     occ.synchronize()
     vols = _classify_volumes(gmsh, (c_lo, c_hi), (s_lo, s_hi))
     cavity_faces = _boundary(gmsh, vols["cavity"])

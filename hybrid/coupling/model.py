@@ -124,6 +124,7 @@ class CoupledStep:
         """``n_steps`` coupled steps; the ties' residual is checked every ``check_every``;
         ``sample``: the last step samples the energies (``energies()`` then reports them)."""
         n_steps = int(n_steps)
+        self._check_tie_masses()
         at = n_steps - 1           # the step whose start the energies are sampled at
         if self.substeps > 1:      # ... the last one starting on a coarse level
             phase = self.continuum.phase
@@ -138,6 +139,21 @@ class CoupledStep:
             self.step()
             if (k + 1) % check_every == 0 or k + 1 == n_steps:
                 self._check()
+
+    def _check_tie_masses(self) -> None:
+        """The ties were factorised with the sides' inverse masses at build: a velocity
+        prescribed (or released) on a tied automaton or node since then would leave the
+        constraint solve on stale masses (the prescription overwrites the correction, the
+        continuum keeps its share: a silent clamp). Refused, naming the first such row."""
+        for name, side, built in (("automaton", self.discrete, self.tie.inv_a),
+                                  ("continuum node", self.continuum, self.tie.inv_I)):
+            now = side.overlap_inverse_mass()
+            if not np.array_equal(now == 0.0, built == 0.0):
+                k = int(np.flatnonzero(np.any((now == 0.0) != (built == 0.0), axis=1))[0])
+                raise InputError(f"coupling: tied {name} #{k} of the overlap was prescribed or "
+                                 "released after the ties were built; prescribe velocities in "
+                                 "the overlap before building the coupled model, or hold the "
+                                 "continuum through its own face conditions")
 
     def request_energies(self) -> None:
         """Make the next step sample both sides' energies at its start t_n."""

@@ -262,6 +262,15 @@ def _place(system, upper: int, lower: int, gap: float) -> None:
     system.reference_positions[:] = pos
 
 
+def acts_on_automata(scene, boundary) -> bool:
+    """Whether a boundary holds or drives automata: any face of an 'mca' body, only the top
+    of an 'auto' body (its other faces are the continuum's: a fixed bottom must hold the
+    continuum's nodes, not the lowest row of the overlap's automata, which the ties keep
+    moving with the continuum)."""
+    spec = next(b for b in scene.bodies if b.name == boundary.body)
+    return spec.model == "mca" or (spec.model == "auto" and boundary.face in ("top", "z-max"))
+
+
 def _boundaries(scene, built: Built) -> None:
     from mca.kernels import kinds as KC
     from mca.selection import select_face
@@ -269,6 +278,8 @@ def _boundaries(scene, built: Built) -> None:
     pos = system.positions
     d = 2.0 * system.ktab[system.kind, KC.A]
     for b in scene.boundaries:
+        if not acts_on_automata(scene, b):
+            continue                    # the continuum's (set on the solver by _coupled)
         among = system.body_of == built.body_index[b.body]
         idx = select_face(pos, b.face, d, among=among).astype(np.int64)
         if len(idx) == 0:

@@ -505,6 +505,12 @@ def _record(t: Table, bodies: dict, boundaries: dict) -> RecordSpec:
         boundary = t.string("boundary")
         if boundary not in boundaries:
             raise t.error("boundary", _unknown("boundary", boundary, boundaries))
+        b = boundaries[boundary]
+        if bodies[b.body].model != "mca" and b.face not in ("top", "z-max"):
+            raise t.error("boundary", f"boundary {boundary!r} is on face {b.face!r} of the "
+                                      f"{bodies[b.body].model} body {b.body!r}, the continuum's: "
+                                      "reactions are recorded on automata (a face of an 'mca' "
+                                      "body or the top of an 'auto' body)")
     if kind == "probe":
         body = t.string("body")
         if body not in bodies:

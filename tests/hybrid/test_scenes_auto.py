@@ -48,9 +48,10 @@ def _run(scene, folder):
 
 
 def test_auto_base_gives_the_friction_of_the_all_automata_base(tmp_path):
-    """200 ps of sliding at 5 m/s. Measured: mean F_x hybrid/full − 1 = −0.06 %, mean F_z
-    +0.31 %; the hybrid's energy balance −4.4 % of the drive's work (the ties absorb the
-    lattice-scale vibration the continuum cannot carry; full MCA: +0.04 %)."""
+    """200 ps of sliding at 5 m/s. Measured: mean F_x hybrid/full − 1 = −0.07 %, mean F_z
+    −0.05 %; the energy balance −0.03 % of the drive's work (full MCA: +0.08 %). (With the
+    lowest overlap row of automata wrongly held by the fixed bottom, the balance was −4.4 %
+    and F_z +0.31 %.)"""
     hyb, rh = _run(_scene(_text("auto")), tmp_path / "auto")
     full, rf = _run(_scene(_text("mca")), tmp_path / "mca")
     assert hyb.model is not None and full.model is None
@@ -60,7 +61,7 @@ def test_auto_base_gives_the_friction_of_the_all_automata_base(tmp_path):
         assert abs(ratio - 1) < 0.01, (c, ratio)
     e = rh["energy"]
     share = e[-1, 6] / e[-1, 5]                               # balance / drive work
-    assert -0.1 < share < 0.005, share                        # absorbed, never created
+    assert abs(share) < 3e-3, share                           # measured −2.9e-4
     # the coupled step's time by side: the three parts sum to the steps' time, inside
     # the preload and run phases' own clocks
     split = _step_split(hyb.model)["coupled_step_split"]
@@ -264,3 +265,32 @@ def test_a_continuum_mesh_error_names_the_auto_body(monkeypatch):
         build(_scene(_text()))
     assert err.value.key == "bodies.substrate" and err.value.source == "mini.toml"
     assert "degenerate or slivers" in err.value.reason and "overlap_mesh_size" in err.value.reason
+
+
+def test_the_fixed_bottom_of_an_auto_body_holds_the_continuum_not_automata():
+    """A fixed bottom of an auto body is the continuum's face: its nodes are held and no
+    automaton is. (It once also fixed the lowest row of the overlap's automata: the ties
+    then fought the prescription and the continuum beneath was clamped at the overlap.)"""
+    from hybrid.scenes.build import build
+
+    built = build(_scene(_text()))
+    system, solver = built.system, built.model.solver
+    assert set(built.faces) == {"drive"}                      # the cone's top only
+    held = system.bc_mask.shape[0] == system.n and system.bc_mask[:, :3].any(axis=1)
+    assert not np.any(held & (system.body_of == built.body_index["substrate"]))
+    bottom = np.flatnonzero(np.isclose(solver.X[:, 2], 0.0, atol=1e-15))
+    zero = set(solver.boundary.zero_dofs.tolist())
+    assert len(bottom) > 0 and all(3 * n + c in zero for n in bottom for c in range(3))
+
+
+def test_a_prescription_on_tied_automata_after_the_build_is_refused():
+    """The ties are factorised with the masses at build: holding a tied automaton later
+    would leave the solve on stale masses; the next advance refuses it, naming the row."""
+    from hybrid.scenes.build import build
+    from mca.errors import InputError
+
+    built = build(_scene(_text()))
+    tied = built.model.weights.tied
+    built.system.prescribe_velocity(tied[:1], (0.0, 0.0, 0.0), components=(2,))
+    with pytest.raises(InputError, match="tied automaton #0 of the overlap was prescribed"):
+        built.model.advance(1)
