@@ -153,8 +153,8 @@ class ExplicitSolver:
             sequence of Materials and ``material_of`` a callable of the cells' centroids
             (k, 3) (m) returning each cell's index into it (k,); density, moduli, stable
             step, dashpots and stresses are per cell (DG0). The linear path only (the
-            hypoelastic kernels take one material): "auto" stays linear and raises
-            NumericalError where it would switch. None (default): one material.
+            hypoelastic kernels take one material): "auto" stays linear, monitored up to the forced linear
+            path's limit (LINEAR_GRADIENT_LIMIT), NumericalError beyond. None (default): one material.
         threads: numba threads of the hypoelastic step (fem/threaded.py: the rank's cells
             cut into that many contiguous parts, on top of MPI's ranks) and of the vector
             updates. 1 (default): the one-thread kernels, nothing parallel compiled. Results
@@ -193,6 +193,12 @@ class ExplicitSolver:
         self.kinematics, self.kinematics_reason = choose_kinematics(
             kinematics, initial_stress, large_rotations)
         self._auto = kinematics == "auto"
+        if self._auto and len(self.materials) > 1 and self.kinematics == "linear":
+            # no switch to come: the hypoelastic step takes one material
+            self._auto = False
+            self.kinematics_reason = (f"{len(self.materials)} materials: small strain on the "
+                                      "linear path, monitored (refused beyond a displacement "
+                                      f"gradient of {LINEAR_GRADIENT_LIMIT:g})")
         if self.kinematics == "linear" and initial_stress is not None:
             raise InputError("initial_stress: needs kinematics 'hypoelastic' (or 'auto')")
         if backend not in ("numba", "dolfinx"):
@@ -1026,11 +1032,6 @@ class ExplicitSolver:
             g = self.comm.allreduce(kernels.max_displacement_gradient(
                 self.cells, self.X, self.u.x.array.reshape(-1, 3)), op=MPI.MAX)
             self.max_gradient = max(self.max_gradient, g)
-            if self._auto and g > AUTO_SWITCH_GRADIENT and len(self.materials) > 1:
-                raise NumericalError(
-                    f"step {self.step}: displacement gradient {g:.3g} beyond the linear path's "
-                    f"{AUTO_SWITCH_GRADIENT:g}; a solver of several materials stays on the "
-                    "linear path (the hypoelastic step takes one material)")
             if self._auto and g > AUTO_SWITCH_GRADIENT and self._sub is not None:
                 raise NumericalError(
                     f"step {self.step}: displacement gradient {g:.3g} beyond the linear path's "
@@ -1039,10 +1040,12 @@ class ExplicitSolver:
             if self._auto and g > AUTO_SWITCH_GRADIENT:
                 self._switch_to_hypoelastic(g)
             elif g > LINEAR_GRADIENT_LIMIT:
+                fix = ("kinematics='hypoelastic'" if len(self.materials) == 1 else
+                       "one material (the hypoelastic step takes one) or keep the continuum "
+                       "farther from the large strains")
                 raise NumericalError(
                     f"step {self.step}: displacement gradient {g:.3g} exceeds the small-strain "
-                    f"limit {LINEAR_GRADIENT_LIMIT:g} of the linear path; run with "
-                    "kinematics='hypoelastic'")
+                    f"limit {LINEAR_GRADIENT_LIMIT:g} of the linear path; run with {fix}")
 
     def _switch_to_hypoelastic(self, gradient):
         """Auto mode: leave the linear path for the hypoelastic one at the current state."""

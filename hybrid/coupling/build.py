@@ -63,7 +63,7 @@ def build_hybrid(layout: Layout, material, packing: str = "sc", *, rotation: str
                  extra_bodies=(), origin=None, system_options=None,
                  solver_options=None, group=None, holes=(), damping_rows: int = 0,
                  damping: float = 0.0, damping_reference: str = "lattice",
-                 substeps: int = 1) -> HybridModel:
+                 substeps: int = 1, layer_materials=()) -> HybridModel:
     """The coupled model of ``layout`` for one isotropic material.
 
     Args:
@@ -94,6 +94,10 @@ def build_hybrid(layout: Layout, material, packing: str = "sc", *, rotation: str
             nodes whose cells allow it k δ (fem/subcycle.py), so the automata take k
             substeps inside each step of the far continuum; refused when no continuum
             node can take k δ.
+        layer_materials: one mca Material per height of ``layout.layers`` (top down): the
+            continuum's cells below layers[k] (and above layers[k + 1]) take
+            layer_materials[k], those above every layer ``material`` (e.g. a coating's
+            continuum part over its substrate); fem.explicit's several-material path.
     """
     from fem.explicit import ExplicitSolver, Material as FemMaterial
     from fem.mesh_io import build_mesh
@@ -131,10 +135,12 @@ def build_hybrid(layout: Layout, material, packing: str = "sc", *, rotation: str
                              "beyond a zone face on its surface)")
     mirror = _mirror(layout, system, weights, rotation, coupled)
     mesh = build_mesh("box-with-cavity", **layout.mesh_parameters())
-    solver = ExplicitSolver(mesh.mesh, FemMaterial(material.rho, material.K, material.G),
-                            conditions, mesh.facet_tags, mesh.names,
+    fem_material, options = FemMaterial(material.rho, material.K, material.G), {}
+    if layout.layers or layer_materials:
+        fem_material, options["material_of"] = _layered(layout, material, layer_materials)
+    solver = ExplicitSolver(mesh.mesh, fem_material, conditions, mesh.facet_tags, mesh.names,
                             weight=lambda x: 1.0 - alpha(np.asarray(x).T),
-                            **(solver_options or {}))
+                            **options, **(solver_options or {}))
     N_full = tie_interpolation(solver, system.reference_positions[weights.tied], layout.d)
     nodes = np.unique(N_full.indices).astype(np.int32)
     N = N_full[:, nodes].tocsr()
@@ -157,6 +163,24 @@ def build_hybrid(layout: Layout, material, packing: str = "sc", *, rotation: str
                                      candidates=free, reference=damping_reference,
                                      pool=coupled)
     return HybridModel(layout, system, solver, mesh, weights, nodes, N, step, mirror)
+
+
+def _layered(layout, material, layer_materials):
+    """([fem Materials], material_of) of a continuum cut at ``layout.layers`` (top down)."""
+    from fem.explicit import Material as FemMaterial
+
+    heights = [float(z) for z in layout.layers]
+    if len(layer_materials) != len(heights) or heights != sorted(heights, reverse=True):
+        raise InputError(f"coupling: {len(layer_materials)} layer materials for the layers "
+                         f"{heights} (one per height, heights top down)")
+    mats = [FemMaterial(m.rho, m.K, m.G) for m in (material, *layer_materials)]
+
+    def material_of(centroids):
+        idx = np.zeros(len(centroids), np.int64)
+        for k, z in enumerate(heights):
+            idx[centroids[:, 2] < z] = k + 1
+        return idx
+    return mats, material_of
 
 
 def _mirror(layout, system, weights, rotation, coupled) -> list:

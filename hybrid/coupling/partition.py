@@ -57,6 +57,9 @@ class Layout:
         grading: distance over which the size grows from h_overlap to h (m, default 2δ).
         mirror: axes (0, 1, 2) whose lower body face is a symmetry plane through the first
             row of centres (the zone must touch it); default none.
+        layers: heights z (m) of material interfaces in the continuum (e.g. a coating's
+            bottom on its substrate): the mesh is cut there so no cell straddles one; they
+            must lie below the zone and its overlap (the automata are of one material).
     """
 
     body: tuple
@@ -67,6 +70,7 @@ class Layout:
     h_overlap: float | None = None
     grading: float | None = None
     mirror: tuple = ()
+    layers: tuple = ()
 
     def __post_init__(self):
         b_lo, b_hi = _box(self.body, "body")
@@ -101,6 +105,11 @@ class Layout:
             if abs(z_lo[ax] - b_lo[ax]) > tol:
                 raise InputError(f"mirror: the zone must touch the symmetry plane "
                                  f"{'xyz'[ax]} = {b_lo[ax]:g} m (its lower face is at {z_lo[ax]:g} m)")
+        for z in self.layers:
+            if not b_lo[2] + tol < float(z) < self.shell_box[0][2] - tol:
+                raise InputError(f"layers: a material interface at z = {float(z):g} m must lie "
+                                 f"inside the body and below the overlap (z from {b_lo[2]:g} to "
+                                 f"{self.shell_box[0][2]:g} m): the automata are of one material")
         if np.all(np.abs(self.shell_box[0] - b_lo) < tol) and np.all(np.abs(self.shell_box[1] - b_hi) < tol):
             raise InputError("zone: the zone and its overlap fill the whole body; no continuum left")
 
@@ -146,9 +155,12 @@ class Layout:
         b_lo, b_hi = _box(self.body, "body")
         z_lo, z_hi = _box(self.zone, "zone")
         grading = 2.0 * self.delta if self.grading is None else float(self.grading)
-        return dict(size=tuple((b_hi - b_lo).tolist()), h=float(self.h),
-                    cavity=(tuple(z_lo.tolist()), tuple(z_hi.tolist())), shell=self.delta,
-                    h_fine=self.element_size, grading=grading, origin=tuple(b_lo.tolist()))
+        out = dict(size=tuple((b_hi - b_lo).tolist()), h=float(self.h),
+                   cavity=(tuple(z_lo.tolist()), tuple(z_hi.tolist())), shell=self.delta,
+                   h_fine=self.element_size, grading=grading, origin=tuple(b_lo.tolist()))
+        if self.layers:
+            out["layers"] = tuple(float(z) for z in self.layers)
+        return out
 
     def volume_ratio(self) -> float:
         """Volume of the body over that of the discrete region (zone ∪ overlap)."""

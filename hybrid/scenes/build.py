@@ -74,10 +74,6 @@ def _anchor(shape):
 def _body(scene: Scene, spec):
     from mca.shapes import Difference
     from mca.system import Body
-    if spec.model == "fem":
-        raise SceneError(scene.source, f"bodies.{spec.name}.model",
-                         "model 'fem' is not available in scene runs yet: make the body 'auto' "
-                         "(discrete under its top face, continuum beneath) or 'mca'")
     shape = spec.shape.shape()
     region, origin = _lattice_region(shape, spec.d)
     if spec.pores:
@@ -96,7 +92,7 @@ def build(scene: Scene) -> Built:
     fx = scene.effects
     auto = next((b for b in scene.bodies if b.model == "auto"), None)
     specs = [b for b in scene.bodies if b is auto]  # the coupled body first (build_hybrid)
-    specs += [b for b in scene.bodies if b is not auto]
+    specs += [b for b in scene.bodies if b is not auto and b.model != "fem"]  # fem: no automata
     bodies = [_body(scene, b) for b in specs if b is not auto]
     model = None
     if auto is None:
@@ -170,24 +166,35 @@ def _coupled(scene, spec, extra):
     from mca.errors import InputError
     from mca.system import Body
 
+    from hybrid.scenes.schema import stack
+
     lo, hi = (np.asarray(v, float) for v in spec.shape.shape().bounds())
     d = spec.d
     key = f"bodies.{spec.name}"
+    below = stack(scene.bodies)[1:]          # 'fem' bodies under the auto body, top down
+    bottom = float(below[-1].shape.shape().bounds()[0][2]) if below else lo[2]
+    # material interfaces: the auto body's bottom, then each fem body's but the lowest's
+    layers = tuple(float(b.shape.shape().bounds()[1][2]) for b in below)
     try:
-        layout = Layout(body=(tuple(lo), tuple(hi)),
+        layout = Layout(body=((lo[0], lo[1], bottom), tuple(hi)),
                         zone=((lo[0], lo[1], hi[2] - spec.zone_rows * d), tuple(hi)), d=d,
                         overlap_rows=spec.overlap_rows, h=spec.mesh_size or AUTO_FAR_SIZE * d,
-                        h_overlap=spec.overlap_mesh_size or d)
+                        h_overlap=spec.overlap_mesh_size or d, layers=layers)
     except InputError as err:
         raise SceneError(scene.source, key, str(err)) from None
     material = scene.materials[spec.material].material()
+    layer_materials = [scene.materials[b.material].material() for b in below]
+    names = {spec.name, *(b.name for b in below)}
     discrete = Body(spec.name, layout.lattice_box, material, spec.packing, d, group=spec.group)
     parallel, why = _threads(scene.effects.parallel, [discrete, *extra])
-    conditions = []
+    conditions, seen = [], set()
     for b in scene.boundaries:
-        if b.body != spec.name or b.face in ("top", "z-max"):
+        if b.body not in names or (b.body == spec.name and b.face in ("top", "z-max")):
             continue                              # the discrete zone's: on the automata
         face = {"bottom": "z-min"}.get(b.face, b.face)
+        if face in seen:
+            continue          # a side of the stack, declared on each of its bodies (schema)
+        seen.add(face)
         if b.type == "absorbing":
             conditions.append(Absorbing(face))
         elif b.components == "xyz":
@@ -200,6 +207,7 @@ def _coupled(scene, spec, extra):
                              conditions=conditions, extra_bodies=extra,
                              origin=tuple(lo + 0.5 * d), group=spec.group,
                              holes=[p.region() for p in spec.pores],
+                             layer_materials=layer_materials,
                              system_options=dict(shear=fx.shear, bending=fx.bending,
                                                  contact=fx.contact, parallel=parallel))
     except (InputError, FemInputError) as err:     # the continuum's (its mesh) too
@@ -211,7 +219,7 @@ def _coupled(scene, spec, extra):
     # preload: mass damping alpha = 2 omega_1, critical for the body's thickness mode
     # (omega_1 = pi v_P / (2 H), bottom held), as the lab's hybrid sliding rig does
     vp = np.sqrt((material.K + 4.0 * material.G / 3.0) / material.rho)
-    model.preload_mass_damping = float(np.pi * vp / (hi[2] - lo[2]))
+    model.preload_mass_damping = float(np.pi * vp / (hi[2] - bottom))
     return model, parallel, why
 
 
@@ -269,6 +277,7 @@ def acts_on_automata(scene, boundary) -> bool:
     moving with the continuum)."""
     spec = next(b for b in scene.bodies if b.name == boundary.body)
     return spec.model == "mca" or (spec.model == "auto" and boundary.face in ("top", "z-max"))
+    # 'fem' bodies: every face the continuum's
 
 
 def _boundaries(scene, built: Built) -> None:

@@ -255,5 +255,14 @@ def _physics(run) -> dict:
             "scheme": "bridging domain: alpha-weighted masses and forces, exact velocity ties "
                       "(Lagrange multipliers) every step, one step for both sides",
             "element_size_overlap_m": float(lay.element_size), "element_size_far_m": float(lay.h),
-            "max_tie_residual_relative": float(model.step.max_residual)}
+            "max_tie_residual_relative": float(model.step.max_residual),
+            "continuum_kinematics": model.solver.kinematics,
+            "continuum_kinematics_why": model.solver.kinematics_reason}
+        from hybrid.scenes.schema import stack
+        below = stack(run.scene.bodies)[1:]
+        if below:
+            out["coupling"]["why"] += (", and the 'fem' bodies " + ", ".join(
+                f"{b.name!r} ({b.material})" for b in below) + " beneath, in one mesh cut at "
+                "each material interface")
+            out["coupling"]["continuum_bodies"] = [auto.name, *(b.name for b in below)]
     return out

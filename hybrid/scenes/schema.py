@@ -216,8 +216,13 @@ def parse_scene(data: dict, source: str) -> Scene:
             raise t.error("place.on", _unknown("body", b.place.on, names))
         if b.place is not None and b.place.on == b.name:
             raise t.error("place.on", "a body cannot be placed on itself")
+        if b.place is not None and names[b.place.on].model == "fem":
+            raise t.error("place.on", f"body {b.place.on!r} is model 'fem' (no automata to "
+                                      "place on); place it on the auto body above it")
+    _fem_stack(top.tables("bodies"), bodies)
     boundaries = tuple(_boundary(t, names) for t in top.tables("boundaries"))
     _unique([b.name for b in boundaries], top, "boundaries", "name")
+    _stack_faces(top.tables("boundaries"), boundaries, bodies)
     effects = _effects(top.table("effects", {}))
     records = tuple(_record(t, names, {b.name: b for b in boundaries}) for t in top.tables("records"))
     _unique([r.name for r in records], top, "records", "name")
@@ -225,6 +230,91 @@ def parse_scene(data: dict, source: str) -> Scene:
                      for t in top.tables("analysis"))
     top.close()
     return Scene(source, info, materials, bodies, boundaries, effects, records, analyses, raw=data)
+
+
+def stack(bodies) -> list:
+    """The auto body and the 'fem' bodies beneath it, top down (one continuum); [] without
+    an auto body."""
+    auto = next((b for b in bodies if b.model == "auto"), None)
+    if auto is None:
+        return []
+    fem = sorted((b for b in bodies if b.model == "fem"),
+                 key=lambda b: -b.shape.shape().bounds()[1][2])
+    return [auto, *fem]
+
+
+def _fem_stack(tables, bodies) -> None:
+    """A body of model 'fem' is continuum only: a box bonded (one group) under the auto
+    body, or under another 'fem' body of its stack, with the same x and y extent (e.g. the
+    substrate under an auto coating); its cells take its own material. Each way to get
+    that wrong is one message naming the key."""
+    fem = [(t, b) for t, b in zip(tables, bodies) if b.model == "fem"]
+    if not fem:
+        return
+    auto = next((b for b in bodies if b.model == "auto"), None)
+    for t, b in fem:
+        if auto is None:
+            raise t.error("model", "a body of model 'fem' is the continuum beneath an 'auto' "
+                                   "body (e.g. the substrate under an auto coating), and the "
+                                   "scene has none: make the body above it 'auto', or this "
+                                   "one 'mca'")
+        if b.shape.kind != "box":
+            raise t.error("model", f"a body of model 'fem' must be a box (it extends the auto "
+                                   f"body's continuum downwards), got a {b.shape.kind}")
+        if b.group is None or b.group != auto.group:
+            raise t.error("group", f"a body of model 'fem' is bonded to the auto body "
+                                   f"{auto.name!r}: give it the same group "
+                                   f"({auto.group!r}), got {b.group!r}")
+        if b.pores:
+            raise t.error("pores", "pores lie in the discrete zone of the auto body, not in a "
+                                   "body of model 'fem'")
+        if b.place is not None:
+            raise t.error("place", "a body of model 'fem' is not placed: it is stacked under "
+                                   "the auto body")
+        if any(v != 0.0 for v in b.velocity):
+            raise t.error("velocity", "a body of model 'fem' starts at rest (it is bonded to "
+                                      "the auto body)")
+    a_lo, a_hi = (np.asarray(v, float) for v in auto.shape.shape().bounds())
+    tol = 1e-9 * float(np.max(a_hi - a_lo))
+    floor = a_lo[2]
+    by_body = {id(b): t for t, b in fem}
+    for b in stack(bodies)[1:]:
+        t = by_body[id(b)]
+        lo, hi = (np.asarray(v, float) for v in b.shape.shape().bounds())
+        if np.any(np.abs(lo[:2] - a_lo[:2]) > tol) or np.any(np.abs(hi[:2] - a_hi[:2]) > tol):
+            raise t.error("shape", f"a body of model 'fem' spans x, y {lo[:2].tolist()} … "
+                                   f"{hi[:2].tolist()} m; it must have the auto body "
+                                   f"{auto.name!r}'s {a_lo[:2].tolist()} … {a_hi[:2].tolist()} m")
+        if abs(hi[2] - floor) > tol:
+            raise t.error("shape", f"a body of model 'fem' must lie right under the auto body "
+                                   f"{auto.name!r} or the 'fem' body above it: its top is at "
+                                   f"z = {hi[2]:g} m, the body above ends at {floor:g} m")
+        floor = lo[2]
+
+
+def _stack_faces(tables, boundaries, bodies) -> None:
+    """Faces of one continuum made of an auto body and the 'fem' bodies beneath it: the
+    bottom is the lowest body's (the others' bottoms are bonded interfaces), and a side
+    face spans them all, so an absorbing side is declared on every body of the stack."""
+    st = stack(bodies)
+    if len(st) < 2:
+        return
+    names = [b.name for b in st]
+    for t, b in zip(tables, boundaries):
+        if b.body in names[:-1] and b.face in ("bottom", "z-min"):
+            raise t.error("face", f"the bottom of body {b.body!r} is bonded to the 'fem' body "
+                                  f"beneath it; the continuum's bottom is {names[-1]!r}'s")
+    sides = {}
+    for b in boundaries:
+        if b.body in names and b.face not in ("top", "z-max", "bottom", "z-min"):
+            sides.setdefault(b.face, set()).add(b.body)
+    for face, on in sides.items():
+        if on != set(names):
+            t = next(t for t, b in zip(tables, boundaries) if b.face == face and b.body in on)
+            missing = ", ".join(repr(n) for n in names if n not in on)
+            raise t.error("face", f"the continuum's face {face!r} spans the bodies "
+                                  f"{', '.join(map(repr, names))}: declare it on each (missing: "
+                                  f"{missing})")
 
 
 def _unknown(what: str, name: str, known) -> str:
@@ -344,10 +434,12 @@ def _body(t: Table, materials: dict) -> BodySpec:
     if material not in materials:
         raise t.error("material", _unknown("material", material, materials))
     model = t.string("model", "mca", choices=MODELS)
-    d = t.number("d", lo=0.0, hi=1.0, lo_open=True, unit="m")
+    # a continuum body needs no automaton size (kept when given: --set ...model=mca twins)
+    d = (t.number("d", None, lo=0.0, hi=1.0, lo_open=True, unit="m") if model == "fem"
+         else t.number("d", lo=0.0, hi=1.0, lo_open=True, unit="m"))
     lo, hi = (np.asarray(v) for v in shape.shape().bounds())
     thinnest = float(np.min(hi - lo))
-    if thinnest < MIN_AUTOMATA_ACROSS * d * (1 - 1e-9):   # 30e-9 - 21e-9 < 9e-9 in floats
+    if d is not None and thinnest < MIN_AUTOMATA_ACROSS * d * (1 - 1e-9):   # 30e-9 - 21e-9 < 9e-9 in floats
         raise t.error("d", f"automaton size {d:g} m leaves fewer than {MIN_AUTOMATA_ACROSS} "
                            f"automata across the body (its thinnest extent is {thinnest:g} m)")
     pores = tuple(_pore(p, lo, hi, d) for p in t.tables("pores"))
@@ -385,7 +477,8 @@ def _auto_keys(t: Table, model: str, shape, d: float, pores) -> dict:
     larger edge can make the coupled step the automata's. Like ``mesh_size`` it is a mesh
     setting, validated on any body and used where the body has a continuum, so that
     ``--set bodies.NAME.model=mca`` runs an auto scene's all-automata twin unchanged."""
-    h_overlap = t.number("overlap_mesh_size", d, lo=d * (1 - 1e-9), unit="m")
+    h_overlap = (t.number("overlap_mesh_size", d, lo=d * (1 - 1e-9), unit="m") if d is not None
+                 else t.number("overlap_mesh_size", None, lo=0.0, lo_open=True, unit="m"))
     if model != "auto":
         for key in ("zone_rows", "overlap_rows"):
             if t.has(key):
@@ -467,6 +560,14 @@ def _boundary(t: Table, bodies: dict) -> BoundarySpec:
                               "model 'mca' (make it 'fem' or 'auto', or fix the face)")
     if bodies[body].model == "auto":
         _auto_face(t, body, face, kind)
+    if bodies[body].model == "fem":
+        allowed = (("fixed", "roller", "absorbing") if face in ("bottom", "z-min")
+                   else () if face in ("top", "z-max") else ("absorbing",))
+        if kind not in allowed:
+            what = ("bonded to the body above it" if not allowed
+                    else f"the continuum's: it takes {', '.join(map(repr, allowed))}")
+            raise t.error("type", f"face {face!r} of the 'fem' body {body!r} is {what}, not "
+                                  f"{kind!r}")
     start = t.boolean("start_moving", kind == "velocity")
     t.close()
     return BoundarySpec(name, body, face, kind, velocity, components or "", pulse, pressure, start)
@@ -515,6 +616,8 @@ def _record(t: Table, bodies: dict, boundaries: dict) -> RecordSpec:
         body = t.string("body")
         if body not in bodies:
             raise t.error("body", _unknown("body", body, bodies))
+        if bodies[body].model == "fem":
+            raise t.error("body", f"body {body!r} is model 'fem': probes record automata")
         point = t.vector("point", unit="m")
     interval = t.integer("interval", 1 if kind in ("reaction", "probe") else 100, lo=1)
     t.close()

@@ -205,3 +205,34 @@ def test_the_msh_file_of_a_scaled_build_is_in_metres(tmp_path):
     r = read_msh(path)
     assert r.mesh.geometry.x.max(axis=0) == pytest.approx([5e-9, 4e-9, 3e-9], rel=1e-12)
     assert r.mesh.topology.index_map(3).size_local == m.mesh.topology.index_map(3).size_local
+
+
+def test_layers_cut_the_mesh_at_material_interfaces():
+    """``layers``: no cell crosses the planes (every cell's vertices on one side, to
+    round-off), the volume groups keep their analytic volumes, and the cut planes are
+    triangulated (vertices on them); a height outside the box is refused."""
+    import numpy as np
+
+    from fem.errors import InputError
+    from fem.mesh_io import build_mesh
+
+    d = 1e-9
+    L = (30 * d, 15 * d, 30 * d)
+    shape = dict(size=L, h=6 * d, cavity=((0.0, 0.0, 21 * d), L), shell=6 * d, h_fine=3 * d)
+    m = build_mesh("box-with-cavity", layers=(12 * d, 5 * d), **shape)
+    x = m.mesh.geometry.x
+    cells = m.mesh.geometry.dofmap.array.reshape(-1, 4)
+    z = x[cells][:, :, 2]
+    for plane in (12 * d, 5 * d):
+        below, above = np.all(z <= plane + 1e-6 * d, axis=1), np.all(z >= plane - 1e-6 * d, axis=1)
+        assert np.all(below | above), plane
+        assert np.any(np.abs(x[:, 2] - plane) < 1e-6 * d)
+
+    def volume(group):
+        P = x[cells[m.cells(group)]]
+        return float(np.sum(np.abs(np.linalg.det(P[:, 1:] - P[:, :1])) / 6.0))
+
+    assert volume("overlap") == pytest.approx(30 * 15 * 6 * d ** 3, rel=1e-9)
+    assert volume("continuum") == pytest.approx(30 * 15 * 15 * d ** 3, rel=1e-9)
+    with pytest.raises(InputError, match="layers"):
+        build_mesh("box-with-cavity", layers=(30 * d,), **shape)

@@ -216,12 +216,10 @@ def test_a_misspecified_auto_body_is_refused_naming_the_key(old, new, key, messa
      "the overlap must be at least one element thick"),
     ("mesh_size = 6e-9", "mesh_size = 4e-9\noverlap_mesh_size = 4.5e-9",
      "finer than the overlap"),
-    ('model = "auto"', 'model = "fem"', "model 'fem' is not available"),
 ])
 def test_build_refuses_what_only_the_layout_shows_with_exit_2(tmp_path, old, new, message):
     path = tmp_path / "bad.toml"
-    path.write_text(_text().replace("overlap_rows = 2\n", "overlap_rows = 2\n" if "fem" not in new
-                                    else "").replace(old, new))
+    path.write_text(_text().replace(old, new))
     res = subprocess.run([sys.executable, "-m", "hybrid.cli", "scene", "check", str(path)],
                          capture_output=True, text=True, timeout=300)
     assert res.returncode == 2, res.stderr[-1500:]
