@@ -249,10 +249,12 @@ class SceneRun:
         auto body the continuum's, each weighted by its side of the overlap (alpha, 1 - alpha)
         and sampled at the start t_n of the chunk's last step in the coupled model's product
         form (hybrid.coupling.sides); dashpots and damping of the continuum count as
-        dissipated. Not booked: what the ties absorb of the lattice-scale motion the
-        continuum cannot follow (its projection out at the ties); after a 100 m/s impact
-        that is 5 % of the energy in 100 ps, and ½ Δvᵀ M̃ Δv of the corrections does not
-        book it (0.9 of the loss there, 3.8 times it under a sliding contact)."""
+        dissipated. Not booked: what the ties take out of the lattice-scale motion the
+        continuum cannot follow (the velocity projection at the ties); measured balance of
+        coupled scene runs, in units of the drives' work: −0.03 % on the small auto scene of
+        the tests, −0.9 % on tribo-reduced-deep-auto (its all-automata twin +0.9 %). (The
+        −4.4 % and −8.2 % once measured there and read as that loss were a fixed bottom
+        holding the overlap's lowest automata against the ties, fixed since.)"""
         if self.model is None:
             return self.system.energies()
         from mca.errors import InputError

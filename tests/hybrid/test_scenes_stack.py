@@ -15,8 +15,8 @@ import numpy as np
 import pytest
 
 from hybrid.scenes.reader import SceneError
-from hybrid.scenes.runner import SceneRun
 from hybrid.scenes.schema import parse_scene
+from tests.hybrid.test_scenes_auto import _run as run_scene
 from tests.hybrid.test_scenes_validation import BASE
 
 
@@ -43,9 +43,7 @@ def _scene(text):
 
 
 def _run(text, folder):
-    folder.mkdir()
-    run = SceneRun(_scene(text), folder)
-    return run, run.execute()
+    return run_scene(_scene(text), folder)
 
 
 def _forces(rec):
