@@ -563,8 +563,9 @@ class System:
     def monitor_reaction(self, name: str, indices) -> None:
         """Record every step the reaction on a driven or fixed set: R = −Σ (internal force)
         over ``indices`` — the force the drive/support exerts on the set along its
-        prescribed components (N). Read with :meth:`reaction_log`. Monitors make ``advance``
-        run one step per compiled call (the record needs each step's forces)."""
+        prescribed components (N). Read with :meth:`reaction_log`. The compiled loop records
+        it after each step (a callback between steps: the chunks stay as long as without
+        monitors)."""
         self._monitors[str(name)] = (np.asarray(indices, np.int64), [])
 
     def reaction_log(self, name: str, start: int = 0) -> np.ndarray:
@@ -958,7 +959,7 @@ class System:
         cl = self.contacts if k.contact else None
         self._redo_dt_cap = None
         while done < n_steps:
-            chunk = 1 if self._monitors else n_steps - done
+            chunk = n_steps - done
             extra = {}
             now = self.step_count + done
             if self._fracture is not None:
@@ -979,6 +980,17 @@ class System:
             # a history set at t_n (start, stop(), restore of such a state) is not advanced
             # over the interval before it
             first = 0.0 if self._history_current else dt_prev
+            kept = clock = None
+            if self._monitors:             # each step's force is F(x^n), recorded at t_n
+                kept = [len(rows) for _, rows in self._monitors.values()]
+                # t_n summed step by step, as one-step chunks did: the records' times do not
+                # depend on where the contact list cut the chunks (a resumed run's do not)
+                clock = [elapsed]
+
+                def after_step(j, h=dt, clock=clock):
+                    self._record_monitors(self.t + clock[0])
+                    clock[0] += h
+                extra["after_step"] = after_step
             odd = k.run_steps(int(chunk), dt, first, *args, weights=weights, dt_prev=dt_prev,
                               **extra)
             self._history_current = False
@@ -995,6 +1007,9 @@ class System:
                 outran = self._outran(cl)
                 if outran is not None:
                     redos += 1
+                    if kept is not None:   # the retried chunk records its steps again
+                        for (_, rows), n_kept in zip(self._monitors.values(), kept):
+                            del rows[n_kept:]
                     cap = self._redo(cl, saved, chunk, now, redos, outran)
                     self.wall["contact_detection"] += time.perf_counter() - tc
                     continue
@@ -1004,9 +1019,7 @@ class System:
             self._force_step = self.step_count + done
             if self._kinematic_governs():
                 self.kinematic_steps += chunk
-            if self._monitors:             # the step's force is F(x^n), at t_n
-                self._record_monitors(self.t + elapsed + (chunk - 1) * dt)
-            elapsed += chunk * dt
+            elapsed = clock[0] if clock is not None else elapsed + chunk * dt
             now = self.step_count + done
             if self._fracture is not None and now % self.FRACTURE_EVERY == 0:
                 if self._break_bonds(now, self.t + elapsed):

@@ -350,7 +350,7 @@ def _build(cfg):
     def run_steps(n_steps, dt, first_dt_hist, pos0, vel0, omg0, pos1, vel1, omg1, force, torque, xi_bar, rot_inv,
                   nbr, nbr_pair, n_nbr, kind, ktab, hist0, hist1, shift, bc_mask, bc_vel,
                   f_ext, damping, diss, pair_buf, pair_i, pair_j, contact=None, contact_hist=None,
-                  layout=None, weights=NO_WEIGHTS, dt_prev=None):
+                  layout=None, weights=NO_WEIGHTS, dt_prev=None, after_step=None):
         """Advance n_steps; returns 1 if the caller must swap the buffers (the state is then
         in pos1, vel1, omg1, hist1 and the contact history in contact_hist[1]).
 
@@ -368,6 +368,9 @@ def _build(cfg):
         changes from dt_prev to dt kicks v^{n−1/2} → v^{n+1/2} over (dt_prev + dt)/2 (the
         span between the two half steps), and ``first_dt_hist`` is then dt_prev (the
         history's interval [t_{n−1}, t_n]) or 0 for a history set at t_n.
+
+        ``after_step``: optional callable of the step's index in the run (0 …), called after
+        each step with the step's forces F(x^n) in ``force`` (e.g. a reaction recorder).
 
         The loop is Python: a jitted driver would hold the pass dispatchers in its closure,
         which numba's on-disk cache cannot key, so every process would recompile it. The
@@ -403,6 +406,8 @@ def _build(cfg):
                 averaged_rotation_pass(p, v, po, vo, force, torque, rot_inv, nbr, nbr_pair, n_nbr,
                                        kind, ktab, shift, bc_mask, bc_vel, weights[0], damping,
                                        diss, dt_kick, dt)
+            if after_step is not None:
+                after_step(step)
             if in_place:
                 src = dst
             else:
