@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .errors import InputError
+from .errors import InputError, NumericalError
 
 
 class SubsetParticipant:
@@ -36,9 +36,21 @@ class SubsetParticipant:
 
     def kick(self, dt: float) -> None:
         """One step of ``dt`` (s): forces at x_n, kick over (dt_old + dt)/2, drift."""
-        if self.system._dt != dt:
-            self.system.set_dt(dt)
-        self.system.advance(1)
+        s = self.system
+        if s._dt != dt:
+            s.set_dt(dt)
+        s.advance(1)
+        if s._dt != dt:
+            # a contact limit (the kinematic step of a fast body, a skin-overrun redo) lowered
+            # the automata's step inside the call: the partner stepped dt, so this step is
+            # not one coupled step any more
+            step, old, new, speed, reason = s.dt_log[-1] if s.dt_log else (s.step_count, dt, s._dt, 0.0, "?")
+            raise NumericalError(
+                f"coupled step at step {step} (t = {s.t:.6g} s): the automata's contact limit "
+                f"({reason}, an automaton at {speed:.4g} m/s) lowered their step from {dt:.4g} "
+                f"to {new:.4g} s, which the coupled step cannot follow (both sides take one "
+                "step); likely cause: a body faster than the coupled step allows — lower the "
+                "step (scene.dt_factor) below the kinematic limit, or slow the body")
 
     def overlap_velocity(self, out: np.ndarray) -> np.ndarray:
         """The subset's trial half-step velocities v* (m/s) into ``out`` (n_o, 3)."""

@@ -1000,8 +1000,8 @@ class System:
                 self._v.reverse()
                 self._w.reverse()
                 self._h.reverse()
-                if cl is not None:
-                    cl.history_all[:] = self._contact_h1
+            if cl is not None and chunk % 2:      # the contact history alternates every step
+                cl.history_all[:] = self._contact_h1
             if cl is not None:
                 tc = time.perf_counter()
                 outran = self._outran(cl)

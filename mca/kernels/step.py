@@ -351,16 +351,18 @@ def _build(cfg):
                   nbr, nbr_pair, n_nbr, kind, ktab, hist0, hist1, shift, bc_mask, bc_vel,
                   f_ext, damping, diss, pair_buf, pair_i, pair_j, contact=None, contact_hist=None,
                   layout=None, weights=NO_WEIGHTS, dt_prev=None, after_step=None):
-        """Advance n_steps; returns 1 if the caller must swap the buffers (the state is then
-        in pos1, vel1, omg1, hist1 and the contact history in contact_hist[1]).
+        """Advance n_steps; returns 1 if the caller must swap the state buffers (the state is
+        then in pos1, vel1, omg1, hist1). The contact history alternates every step: after
+        an odd n_steps it is in contact_hist[1].
 
         With contacts: ``contact`` as in :func:`contact_step` (the contact CSR fixed over the
         n_steps: the caller bounds n_steps by the Verlet skin) and ``contact_hist`` = (h0, h1)
         the double-buffered contact history, alternating every step.
 
-        Without averaged rotation the state and pair history are updated in place (the
-        first step of an odd count goes 0→1 so that the result lands where the caller
-        expects it); with averaged rotation the buffers alternate 0→1→0…. ``layout``: the
+        Without averaged rotation the state and pair history are updated in place, in the
+        0 buffers, for any count (returns 0: nothing to swap or copy back; a one-step call,
+        as a coupled loop makes every step, moves no state); with averaged rotation the
+        buffers alternate 0→1→0…. ``layout``: the
         sweep layout (:func:`layout_for`; looked up when None). ``pair_buf`` is not used.
         ``weights``: as in ``force_pass``.
 
@@ -383,7 +385,7 @@ def _build(cfg):
         contact_out = _NO_CONTACT
         lay = layout if layout is not None else layout_for(pos0.shape[0], pair_i, pair_j)
         in_place = IN_PLACE
-        if in_place and n_steps % 2 == 0:
+        if in_place:
             dst = src
         dt_kick = dt if dt_prev is None else 0.5 * (dt_prev + dt)
         dt_mid = dt if dt_prev is None else dt_prev
@@ -408,11 +410,9 @@ def _build(cfg):
                                        diss, dt_kick, dt)
             if after_step is not None:
                 after_step(step)
-            if in_place:
-                src = dst
-            else:
+            if not in_place:
                 src, dst = dst, src
-        return n_steps % 2
+        return 0 if in_place else n_steps % 2
 
     return _Kernels(mean_strain_pass=mean_strain_pass, force_pass=force_pass,
                     force_eval=force_eval, run_steps=run_steps, contact_step=contact_step,

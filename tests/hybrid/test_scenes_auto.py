@@ -292,3 +292,18 @@ def test_a_prescription_on_tied_automata_after_the_build_is_refused():
     built.system.prescribe_velocity(tied[:1], (0.0, 0.0, 0.0), components=(2,))
     with pytest.raises(InputError, match="tied automaton #0 of the overlap was prescribed"):
         built.model.advance(1)
+
+
+def test_a_contact_limit_below_the_coupled_step_is_reported_not_followed():
+    """A body fast enough that the automata's kinematic contact limit falls below the
+    coupled step (the cone driven down at 3000 m/s: skin/2 within a few steps) would step
+    the automata shorter than the continuum; the coupled step refuses it with the speed
+    and the cause instead of coupling two different steps."""
+    from hybrid.scenes.build import build
+    from mca.errors import NumericalError
+
+    built = build(_scene(_text()))
+    tip = np.flatnonzero(built.system.body_of == built.body_index["tip"])
+    built.system.set_half_step_velocities(tip, np.tile([0.0, 0.0, -3000.0], (len(tip), 1)))
+    with pytest.raises(NumericalError, match="kinematic, an automaton at 3000 m/s"):
+        built.model.advance(5)
