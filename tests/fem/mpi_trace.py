@@ -14,9 +14,10 @@ from mpi4py import MPI
 
 def traces(comm, steps=60, h=0.05):
     from fem import bcs
-    from fem.explicit import STEEL, ExplicitSolver
+    from fem.explicit import STEEL, ExplicitSolver, Material
     from fem.studies import bar_conditions, bar_mesh
 
+    ZRO2 = Material.from_constants(5600.0, K=70e9, G=30e9)
     msh = bar_mesh(comm, 0.4, 0.1, h)
     ft, ids = bcs.box_facet_tags(msh)
     conds = bar_conditions("absorbing", 10e-6, traction=1e8) + [bcs.Fixed("y-min")]
@@ -24,8 +25,13 @@ def traces(comm, steps=60, h=0.05):
     for name, kw in (("linear", dict(kinematics="linear")),
                      ("numba", dict(kinematics="hypoelastic", initial_stress=np.eye(3) * 1e7)),
                      ("dolfinx", dict(kinematics="hypoelastic", initial_stress=np.eye(3) * 1e7,
-                                      backend="dolfinx"))):
-        s = ExplicitSolver(msh, STEEL, conds, ft, ids, rayleigh=(1e3, 1e-8), **kw)
+                                      backend="dolfinx")),
+                     # steel | ZrO2 at x = 0.2 m: per-cell moduli, masses and (at the
+                     # absorbing end, in the ZrO2) dashpots, ghost cells included
+                     ("materials", dict(kinematics="linear",
+                                        material_of=lambda c: (c[:, 0] > 0.2).astype(np.int64)))):
+        mat = [STEEL, ZRO2] if name == "materials" else STEEL
+        s = ExplicitSolver(msh, mat, conds, ft, ids, rayleigh=(1e3, 1e-8), **kw)
         # rounded so that the SLEPc tolerance (lambda_max to ~1e-7, partition dependent)
         # does not enter the comparison of the traces
         dt = float(f"{0.8 * s.stable_dt():.6g}")

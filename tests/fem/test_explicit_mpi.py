@@ -44,7 +44,7 @@ def serial_result():
 
 
 @pytest.mark.mpi
-@pytest.mark.parametrize("path", ["linear", "numba", "dolfinx"])
+@pytest.mark.parametrize("path", ["linear", "numba", "dolfinx", "materials"])
 def test_two_ranks_give_the_serial_trace(mpi_result, serial_result, path):
     a, b = mpi_result[path], serial_result[path]
     assert a["cells"] == b["cells"]
