@@ -13,6 +13,7 @@ TARGETS = {
     "contact": "MCA contact detection share of a sliding step",
     "lab": "virtual material lab: error of every modulus versus wall time, by packing and size",
     "hybrid": "full MCA vs the hybrid (MCA zone + overlap + FEM): wall time, memory, probe error",
+    "scenes": "per-step cost of scenes side by side (e.g. an auto scene and its twin), alternating",
 }
 
 
