@@ -274,10 +274,9 @@ def acts_on_automata(scene, boundary) -> bool:
     """Whether a boundary holds or drives automata: any face of an 'mca' body, only the top
     of an 'auto' body (its other faces are the continuum's: a fixed bottom must hold the
     continuum's nodes, not the lowest row of the overlap's automata, which the ties keep
-    moving with the continuum)."""
+    moving with the continuum); no face of a 'fem' body."""
     spec = next(b for b in scene.bodies if b.name == boundary.body)
     return spec.model == "mca" or (spec.model == "auto" and boundary.face in ("top", "z-max"))
-    # 'fem' bodies: every face the continuum's
 
 
 def _boundaries(scene, built: Built) -> None:
