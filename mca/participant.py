@@ -34,23 +34,30 @@ class SubsetParticipant:
         """The system's stable step with its weighted masses and forces (s)."""
         return self.system.stable_dt()
 
-    def kick(self, dt: float) -> None:
-        """One step of ``dt`` (s): forces at x_n, kick over (dt_old + dt)/2, drift."""
+    def kick(self, dt: float) -> float:
+        """One step of ``dt`` (s): forces at x_n, kick over (dt_old + dt)/2, drift. Returns
+        the step the automata took: ``dt``, or the step their contact limit chose inside the
+        call (the kinematic step of a fast body, or a skin-overrun redo: the system's own
+        rule, mca.system.System._kinematic_update), which the partner then takes too
+        (CoupledStep.step). The step is raised back, never above the one first asked for,
+        when the limit allows it."""
         s = self.system
         if s._dt != dt:
             s.set_dt(dt)
         s.advance(1)
-        if s._dt != dt:
-            # a contact limit (the kinematic step of a fast body, a skin-overrun redo) lowered
-            # the automata's step inside the call: the partner stepped dt, so this step is
-            # not one coupled step any more
-            step, old, new, speed, reason = s.dt_log[-1] if s.dt_log else (s.step_count, dt, s._dt, 0.0, "?")
-            raise NumericalError(
-                f"coupled step at step {step} (t = {s.t:.6g} s): the automata's contact limit "
-                f"({reason}, an automaton at {speed:.4g} m/s) lowered their step from {dt:.4g} "
-                f"to {new:.4g} s, which the coupled step cannot follow (both sides take one "
-                "step); likely cause: a body faster than the coupled step allows — lower the "
-                "step (scene.dt_factor) below the kinematic limit, or slow the body")
+        return s._dt
+
+    def step_change_error(self, dt: float) -> NumericalError:
+        """The error for a partner that cannot follow the step change the last ``kick`` made
+        (from ``dt``): the step, the speed and the cause, from the system's step log."""
+        s = self.system
+        step, old, new, speed, reason = s.dt_log[-1] if s.dt_log else (s.step_count, dt, s._dt, 0.0, "?")
+        return NumericalError(
+            f"coupled step at step {step} (t = {s.t:.6g} s): the automata's contact limit "
+            f"({reason}, an automaton at {speed:.4g} m/s) changed their step from {dt:.4g} "
+            f"to {new:.4g} s, which a coupled step with multiple time steps cannot follow; "
+            "likely cause: a body faster than the coupled step allows — lower the step "
+            "(scene.dt_factor) below the kinematic limit, or slow the body")
 
     def overlap_velocity(self, out: np.ndarray) -> np.ndarray:
         """The subset's trial half-step velocities v* (m/s) into ``out`` (n_o, 3)."""

@@ -80,6 +80,7 @@ class CoupledStep:
         self.wall = {"discrete": 0.0, "continuum": 0.0, "coupling": 0.0}
         self.damping = None      # a hybrid.coupling.damping layer (build_hybrid's damping_rows)
         self.substeps = 1        # the continuum's coarse step over dt (build_hybrid's substeps)
+        self.dt_log = []         # (step, old dt, new dt): the steps followed from the automata
 
     def stable_dt(self) -> float:
         """The smaller of the two sides' stable steps (s)."""
@@ -92,8 +93,10 @@ class CoupledStep:
         if damping is not None:
             damping.before_kick()
         t0 = clock()
-        self.discrete.kick(dt)
+        taken = self.discrete.kick(dt)
         t1 = clock()
+        if taken is not None and taken != dt:
+            dt = self._follow(dt, taken)
         self.continuum.kick(dt)
         t2 = clock()
         if damping is not None:       # tie, damp (the tied automata at their tied velocity), tie
@@ -112,6 +115,19 @@ class CoupledStep:
         w["coupling"] += t3 - t2
         self.t += dt
         self.step_count += 1
+
+    def _follow(self, dt: float, taken: float) -> float:
+        """The discrete side took ``taken`` instead of ``dt`` (its contact limit: a fast
+        body's kinematic step, lowered and later raised back): the continuum takes the same
+        step (a shorter explicit step is stable; its kick spans (dt_old + dt)/2 as the
+        automata's does), so both stay at one time. Logged in ``dt_log`` as (step, old,
+        new). With multiple time steps the continuum's coarse cycle is built on one fine
+        step: refused there."""
+        if self.substeps > 1:
+            raise self.discrete.step_change_error(dt)
+        self.dt_log.append((self.step_count, float(dt), float(taken)))
+        self.dt = float(taken)
+        return self.dt
 
     def _tie(self) -> None:
         va = self.discrete.overlap_velocity(self._va)

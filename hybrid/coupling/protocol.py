@@ -23,9 +23,11 @@ class Participant(Protocol):
     def stable_dt(self) -> float:
         """Largest stable step of this side alone, with its weighted masses and forces (s)."""
 
-    def kick(self, dt: float) -> None:
+    def kick(self, dt: float) -> float | None:
         """Evaluate forces at the current positions (time t_n) and kick the velocities to the
-        trial half step v*_{n+1/2} = v_{n-1/2} + (dt_old + dt)/2 · f/m̃ (no drift yet)."""
+        trial half step v*_{n+1/2} = v_{n-1/2} + (dt_old + dt)/2 · f/m̃ (no drift yet).
+        May return the step it took instead of ``dt`` (a discrete side's contact limit):
+        the coupled step then gives that step to the partner (None: ``dt``)."""
 
     def overlap_velocity(self, out: np.ndarray) -> np.ndarray:
         """Write the half-step velocities of the overlap subset into ``out`` (n_o, 3) (m/s)."""

@@ -72,7 +72,7 @@ class DiscreteSide(SubsetParticipant):
         self._pre = None
         self._capture = self._captured = False
 
-    def kick(self, dt: float) -> None:
+    def kick(self, dt: float) -> float:
         s = self.system
         if self._capture:             # the sampled step's end: its corrected half step
             self._v_next[:] = s.half_step_velocities
@@ -84,7 +84,7 @@ class DiscreteSide(SubsetParticipant):
             self._w_prev[:] = s.angular_velocities
             self._want_energy = False
             self._capture, self._captured = True, False
-        super().kick(dt)
+        return super().kick(dt)
 
     def overlap_inverse_mass(self) -> np.ndarray:
         inv = super().overlap_inverse_mass()

@@ -294,16 +294,25 @@ def test_a_prescription_on_tied_automata_after_the_build_is_refused():
         built.model.advance(1)
 
 
-def test_a_contact_limit_below_the_coupled_step_is_reported_not_followed():
+def test_a_contact_limit_below_the_coupled_step_is_followed_by_both_sides():
     """A body fast enough that the automata's kinematic contact limit falls below the
-    coupled step (the cone driven down at 3000 m/s: skin/2 within a few steps) would step
-    the automata shorter than the continuum; the coupled step refuses it with the speed
-    and the cause instead of coupling two different steps."""
+    coupled step (the cone driven down at 3000 m/s: skin/2 within a few steps): the automata
+    lower their step inside the call and the continuum takes the same step, so the two sides
+    stay at one time and the ties hold. Measured: the step lowered once, 1.15e-13 ->
+    1.0e-14 s; the three clocks equal bit for bit; the ties' residual 1.3e-16 of the
+    speeds (round-off). Before, the coupled step refused the change."""
     from hybrid.scenes.build import build
-    from mca.errors import NumericalError
 
     built = build(_scene(_text()))
-    tip = np.flatnonzero(built.system.body_of == built.body_index["tip"])
-    built.system.set_half_step_velocities(tip, np.tile([0.0, 0.0, -3000.0], (len(tip), 1)))
-    with pytest.raises(NumericalError, match="kinematic, an automaton at 3000 m/s"):
-        built.model.advance(5)
+    model, system = built.model, built.system
+    dt0 = model.step.dt
+    tip = np.flatnonzero(system.body_of == built.body_index["tip"])
+    system.set_half_step_velocities(tip, np.tile([0.0, 0.0, -3000.0], (len(tip), 1)))
+    model.advance(5)
+    step = model.step
+    print(f"dt {dt0:.3g} -> {step.dt:.3g} s; log {step.dt_log}; residual {step.max_residual:.2e}")
+    assert step.dt_log and step.dt < 0.5 * dt0             # the kinematic step governs
+    assert system.dt == step.dt
+    assert system.t == step.t == model.solver.t            # one time on both sides
+    assert model.solver._dt_last == step.dt
+    assert step.max_residual < 1e-15                       # the ties still hold
