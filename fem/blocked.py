@@ -253,6 +253,48 @@ def _block_step(G, S, F, sg, nb, h, hw, ldt, m1, m2, r2k, r4m):
 
 
 @njit(**JIT)
+def _block_step_cells(G, S, F, sg, M, nb, h, hw, dt):
+    """``_block_step`` with each cell's own material (several materials): M rows 0-3 the
+    block's λ, μ (Pa), 1/(2 (λ + 2μ/3)), 1/(4 μ) (1/Pa) per cell, as ``cell_lame``
+    gives them (``_gather_lame``). Returns the complementary energy * 6 (J)."""
+    energy = 0.0
+    for j in range(nb):
+        E1x, E1y, E1z = G[j], G[R + j], G[2 * R + j]
+        E2x, E2y, E2z = G[3 * R + j], G[4 * R + j], G[5 * R + j]
+        E3x, E3y, E3z = G[6 * R + j], G[7 * R + j], G[8 * R + j]
+        m1 = M[R + j] * dt
+        det, sxx, syy, szz, syz, sxz, sxy = _cell_stress(
+            E1x, E1y, E1z, E2x, E2y, E2z, E3x, E3y, E3z,
+            G[9 * R + j], G[10 * R + j], G[11 * R + j], G[12 * R + j], G[13 * R + j],
+            G[14 * R + j], G[15 * R + j], G[16 * R + j], G[17 * R + j],
+            S[j], S[R + j], S[2 * R + j], S[3 * R + j], S[4 * R + j], S[5 * R + j],
+            h, hw, M[j] * dt, m1, 2.0 * m1)
+        S[j], S[R + j], S[2 * R + j] = sxx, syy, szz
+        S[3 * R + j], S[4 * R + j], S[5 * R + j] = syz, sxz, sxy
+        F[10 * R + j] = det * sg[j]
+        energy += _store_forces(F, j, E1x, E1y, E1z, E2x, E2y, E2z, E3x, E3y, E3z,
+                                sxx, syy, szz, syz, sxz, sxy, sg[j], M[2 * R + j],
+                                M[3 * R + j])
+    return energy
+
+
+@njit(**JIT)
+def _gather_lame(lame, M, first, nb):
+    """The block's rows of ``cell_lame`` (4, nc) into M (4 rows of R)."""
+    for k in range(4):
+        for j in range(nb):
+            M[k * R + j] = lame[k, first + j]
+
+
+def cell_lame(lmbda, mu) -> np.ndarray:
+    """(4, nc) per-cell material rows of the several-material step: λ, μ (Pa),
+    1/(2 (λ + 2μ/3)) and 1/(4 μ) (1/Pa) from (nc,) Lamé constants."""
+    lmbda, mu = np.asarray(lmbda, float), np.asarray(mu, float)
+    return np.ascontiguousarray(np.stack([lmbda, mu, 1.0 / (2.0 * (lmbda + 2.0 * mu / 3.0)),
+                                          1.0 / (4.0 * mu)]))
+
+
+@njit(**JIT)
 def _block_stress_only(G, S, F, sg, nb, h, hw, ldt, m1, m2):
     """Benchmark split: the gradient + stress part of ``_block_step`` alone (F rows 0-9
     zero / one)."""
@@ -295,9 +337,13 @@ def step_constants(dt, lmbda, mu, jaumann):
 
 @njit(**JIT)
 def hypoelastic_step_force_blocked(cells, x, v, dt, lmbda, mu, sign6, sigma, f, jaumann,
-                                   parts=3):
+                                   parts=3, lame=None):
     """``kernels.hypoelastic_step_force`` in SIMD blocks (same arguments and results to
     round-off; tested): stress sigma^n -> sigma^{n+1} in place, ``f += f_int``.
+
+    ``lame`` (several materials): (4, nc) per-cell rows of ``cell_lame``, used instead of
+    ``lmbda``, ``mu`` (the full step only, ``parts`` = 3); None (default) compiles the
+    one-material step alone.
 
     ``parts`` (benchmark split only): 1 = gather + gradient + stress update + scatter (no
     forces), 2 = gather + forces on the stress as it is + scatter (sigma unchanged),
@@ -315,12 +361,16 @@ def hypoelastic_step_force_blocked(cells, x, v, dt, lmbda, mu, sign6, sigma, f, 
     S = np.empty(6 * R)
     F = np.zeros(11 * R)
     sg = np.empty(R)
+    M = np.empty(4 * R)
     energy = 0.0
     bad = -1
     for first in range(0, nc, B):
         nb = min(B, nc - first)
         _gather(cf, xf, vf, sf, sign6, G, S, sg, first, nb)
-        if parts == 3:
+        if lame is not None:
+            _gather_lame(lame, M, first, nb)
+            energy += _block_step_cells(G, S, F, sg, M, nb, h, hw, dt)
+        elif parts == 3:
             energy += _block_step(G, S, F, sg, nb, h, hw, ldt, m1, m2, r2k, r4m)
         elif parts == 1:
             _block_stress_only(G, S, F, sg, nb, h, hw, ldt, m1, m2)

@@ -152,9 +152,10 @@ class ExplicitSolver:
         material_of: several materials (e.g. a coating on a substrate): ``material`` is then a
             sequence of Materials and ``material_of`` a callable of the cells' centroids
             (k, 3) (m) returning each cell's index into it (k,); density, moduli, stable
-            step, dashpots and stresses are per cell (DG0). The linear path only (the
-            hypoelastic kernels take one material): "auto" stays linear, monitored up to the forced linear
-            path's limit (LINEAR_GRADIENT_LIMIT), NumericalError beyond. None (default): one material.
+            step, dashpots and stresses are per cell (DG0), on both paths (the hypoelastic
+            step gathers each cell's Lamé constants: fem.blocked.cell_lame). The hypoelastic
+            path with several materials runs on the numba backend with updated geometry.
+            None (default): one material.
         threads: numba threads of the hypoelastic step (fem/threaded.py: the rank's cells
             cut into that many contiguous parts, on top of MPI's ranks) and of the vector
             updates. 1 (default): the one-thread kernels, nothing parallel compiled. Results
@@ -193,12 +194,6 @@ class ExplicitSolver:
         self.kinematics, self.kinematics_reason = choose_kinematics(
             kinematics, initial_stress, large_rotations)
         self._auto = kinematics == "auto"
-        if self._auto and len(self.materials) > 1 and self.kinematics == "linear":
-            # no switch to come: the hypoelastic step takes one material
-            self._auto = False
-            self.kinematics_reason = (f"{len(self.materials)} materials: small strain on the "
-                                      "linear path, monitored (refused beyond a displacement "
-                                      f"gradient of {LINEAR_GRADIENT_LIMIT:g})")
         if self.kinematics == "linear" and initial_stress is not None:
             raise InputError("initial_stress: needs kinematics 'hypoelastic' (or 'auto')")
         if backend not in ("numba", "dolfinx"):
@@ -211,10 +206,11 @@ class ExplicitSolver:
         if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or threads < 1:
             raise InputError(f"threads: a whole number >= 1, got {threads!r}")
         self.threads = int(threads)
-        if len(self.materials) > 1 and self.kinematics != "linear":
-            raise InputError("material: several materials need the linear path (kinematics "
-                             "'linear', or 'auto' without initial stress or large rotations); "
-                             "the hypoelastic step takes one material")
+        if len(self.materials) > 1 and kinematics != "linear" and (
+                backend != "numba" or not self.updated):
+            raise InputError("material: several materials on the hypoelastic path need "
+                             "backend='numba' and updated_geometry=True (the per-cell "
+                             "constants are in the fused step only); or kinematics='linear'")
 
         self.V = fem.VectorFunctionSpace(msh, ("Lagrange", 1))
         self._setup_topology()
@@ -314,6 +310,7 @@ class ExplicitSolver:
         ghost cells, by centroid), DG0 Functions of rho, K, G for the forms and the
         cells' impedances for the dashpots."""
         self.cell_material = None           # (n_all,) index into self.materials, or None
+        self._lame_cells = None             # several materials: (4, nc) fem.blocked.cell_lame
         self._rho, self._Kc, self._Gc = self.material.rho, self.material.K, self.material.G
         self._cell_impedance = None
         if material_of is None:
@@ -345,6 +342,9 @@ class ExplicitSolver:
         self._rho, self._Kc, self._Gc = funcs
         tab = np.array([[m.rho * m.vS, m.rho * (m.vP - m.vS)] for m in self.materials])
         self._cell_impedance = tab[idx]
+        from fem.blocked import cell_lame
+        lame = np.array([m.lame for m in self.materials])[idx[: self.n_cells]]
+        self._lame_cells = cell_lame(lame[:, 0], lame[:, 1])   # (4, nc) for the fused step
 
     def _setup_weight(self, weight, floor, quadrature):
         """The continuum weight (fem/weights.py) and the per-cell force weights: the kernels'
@@ -527,9 +527,14 @@ class ExplicitSolver:
             v2 = self._va.reshape(-1, 3) if dt > 0.0 else np.zeros_like(self._x)
             step = (kernels.hypoelastic_step_force_blocked if self._parted is None
                     else self._parted)
-            bad, self._stored = step(self._cells_u, self._x, v2, dt, self.lmbda, self.mu,
-                                     self._sign6_force, self.sigma, fa.reshape(-1, 3),
-                                     self.objective)
+            if self._lame_cells is None:
+                bad, self._stored = step(self._cells_u, self._x, v2, dt, self.lmbda, self.mu,
+                                         self._sign6_force, self.sigma, fa.reshape(-1, 3),
+                                         self.objective)
+            else:
+                bad, self._stored = step(self._cells_u, self._x, v2, dt, self.lmbda, self.mu,
+                                         self._sign6_force, self.sigma, fa.reshape(-1, 3),
+                                         self.objective, lame=self._lame_cells)
             if self.comm.size > 1:
                 _sum_ghosts(f)
         else:
@@ -581,9 +586,10 @@ class ExplicitSolver:
         else:
             # beta C:D as a viscous stress on the current configuration (rotation-free)
             sv = np.empty_like(self.sigma)
-            kernels.viscous_stress(self.cells, self.X, self.u.x.array.reshape(-1, 3),
-                                   self.v.x.array.reshape(-1, 3), self.beta, self.lmbda,
-                                   self.mu, sv, self.updated)
+            self._per_material(sv, kernels.viscous_stress, lambda cells, lm, mu, out:
+                               (cells, self.X, self.u.x.array.reshape(-1, 3),
+                                self.v.x.array.reshape(-1, 3), self.beta, lm, mu, out,
+                                self.updated))
             if self.weight is not None:
                 sv *= self.weight.cell[:, None]
             fv.x.array[:] = 0.0
@@ -1040,17 +1046,16 @@ class ExplicitSolver:
             if self._auto and g > AUTO_SWITCH_GRADIENT:
                 self._switch_to_hypoelastic(g)
             elif g > LINEAR_GRADIENT_LIMIT:
-                fix = ("kinematics='hypoelastic'" if len(self.materials) == 1 else
-                       "one material (the hypoelastic step takes one) or keep the continuum "
-                       "farther from the large strains")
+                fix = "kinematics='hypoelastic' (or 'auto')"
                 raise NumericalError(
                     f"step {self.step}: displacement gradient {g:.3g} exceeds the small-strain "
                     f"limit {LINEAR_GRADIENT_LIMIT:g} of the linear path; run with {fix}")
 
     def _switch_to_hypoelastic(self, gradient):
         """Auto mode: leave the linear path for the hypoelastic one at the current state."""
-        kernels.small_strain_stress(self.cells, self.X, self.u.x.array.reshape(-1, 3),
-                                    self.lmbda, self.mu, self.sigma)
+        u3 = self.u.x.array.reshape(-1, 3)
+        self._per_material(self.sigma, kernels.small_strain_stress,
+                           lambda cells, lm, mu, out: (cells, self.X, u3, lm, mu, out))
         self.kinematics = "hypoelastic"
         self.kinematics_reason = (f"switched from linear at step {self.step}: displacement "
                                   f"gradient {gradient:.2g} > {AUTO_SWITCH_GRADIENT:g}")
@@ -1300,16 +1305,22 @@ class ExplicitSolver:
         if self.kinematics == "linear":
             s6 = np.empty((self.n_cells, 6))
             u3 = self.u.x.array.reshape(-1, 3)
-            if self.cell_material is None:
-                kernels.small_strain_stress(self.cells, self.X, u3, self.lmbda, self.mu, s6)
-            else:
-                for k, mat in enumerate(self.materials):
-                    sel = np.flatnonzero(self.cell_material[: self.n_cells] == k)
-                    part = np.empty((len(sel), 6))
-                    kernels.small_strain_stress(self.cells[sel], self.X, u3, *mat.lame, part)
-                    s6[sel] = part
+            self._per_material(s6, kernels.small_strain_stress,
+                               lambda cells, lm, mu, out: (cells, self.X, u3, lm, mu, out))
             return _tensor(s6)
         return _tensor(self.sigma)
+
+    def _per_material(self, out, kernel, args) -> None:
+        """``kernel(*args(cells, lmbda, mu, out))`` over the owned cells into ``out``
+        (nc, 6): at once with one material, else per material on its cells' rows."""
+        if self.cell_material is None:
+            kernel(*args(self.cells, self.lmbda, self.mu, out))
+            return
+        for k, mat in enumerate(self.materials):
+            sel = np.flatnonzero(self.cell_material[: self.n_cells] == k)
+            part = np.empty((len(sel), 6))
+            kernel(*args(np.ascontiguousarray(self.cells[sel]), *mat.lame, part))
+            out[sel] = part
 
     def open_output(self, path, every: int = 10, stress: bool = True):
         """Write u, v (P1) and stress (DG0 tensor) to an XDMF time series every ``every`` steps."""

@@ -30,7 +30,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from fem.blocked import B, JIT, R, _block_step, _gather, step_constants
+from fem.blocked import (B, JIT, R, _block_step, _block_step_cells, _gather, _gather_lame,
+                         step_constants)
 
 
 def split_parts(cells: np.ndarray, n_nodes: int, n_parts: int):
@@ -94,13 +95,14 @@ def _add(ff, bt, slot, node, fx, fy, fz):
 
 @njit(parallel=True, **JIT)
 def hypoelastic_step_force_parts(cells, x, v, dt, lmbda, mu, sign6, sigma, f, jaumann,
-                                 bounds, slot, shared, buf, energy_p, bad_p):
+                                 bounds, slot, shared, buf, energy_p, bad_p, lame=None):
     """``fem.blocked.hypoelastic_step_force_blocked`` over the parts of ``split_parts``, one
     per thread: stress sigma^n -> sigma^{n+1} in place, ``f += f_int``.
 
     ``buf`` (n_parts, 3 n_shared), ``energy_p`` (n_parts,), ``bad_p`` (n_parts,) int64:
     scratch owned by the caller (overwritten). Returns (first inverted/degenerate cell or
-    −1, complementary elastic energy (J)) as the one-thread kernel does.
+    −1, complementary elastic energy (J)) as the one-thread kernel does. ``lame``: the
+    several-material rows (fem.blocked.cell_lame), or None.
     """
     n_parts = bounds.shape[0] - 1
     cf, xf, vf = cells.reshape(-1), x.reshape(-1), v.reshape(-1)
@@ -111,6 +113,7 @@ def hypoelastic_step_force_parts(cells, x, v, dt, lmbda, mu, sign6, sigma, f, ja
         S = np.empty(6 * R)
         F = np.zeros(11 * R)
         sg = np.empty(R)
+        M = np.empty(4 * R)
         bt = buf[p]
         bt[:] = 0.0
         energy = 0.0
@@ -119,7 +122,11 @@ def hypoelastic_step_force_parts(cells, x, v, dt, lmbda, mu, sign6, sigma, f, ja
         for first in range(bounds[p], stop, B):
             nb = min(B, stop - first)
             _gather(cf, xf, vf, sf, sign6, G, S, sg, first, nb)
-            energy += _block_step(G, S, F, sg, nb, h, hw, ldt, m1, m2, r2k, r4m)
+            if lame is not None:
+                _gather_lame(lame, M, first, nb)
+                energy += _block_step_cells(G, S, F, sg, M, nb, h, hw, dt)
+            else:
+                energy += _block_step(G, S, F, sg, nb, h, hw, ldt, m1, m2, r2k, r4m)
             if bad < 0:
                 for j in range(nb):
                     if not (F[10 * R + j] > 0.0 and F[9 * R + j] > 0.0):
@@ -232,11 +239,11 @@ class PartedStep:
         """Shared nodes over all nodes."""
         return self.shared.size / max(self.slot.size, 1)
 
-    def __call__(self, cells, x, v, dt, lmbda, mu, sign6, sigma, f, jaumann):
+    def __call__(self, cells, x, v, dt, lmbda, mu, sign6, sigma, f, jaumann, lame=None):
         with Threads(self.threads):
             return hypoelastic_step_force_parts(cells, x, v, dt, lmbda, mu, sign6, sigma, f,
                                                 jaumann, self.bounds, self.slot, self.shared,
-                                                self.buf, self.energy, self.bad)
+                                                self.buf, self.energy, self.bad, lame)
 
     def velocity_update(self, *args):
         """``fem.kernels.velocity_update`` on this step's threads."""
