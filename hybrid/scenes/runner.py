@@ -40,6 +40,10 @@ CHECKPOINT = "checkpoint"
 ENERGY_COLUMNS = [("t", "s"), ("kinetic", "J"), ("elastic", "J"), ("dissipated", "J"),
                   ("fracture", "J"), ("external_work", "J"), ("balance", "J")]
 BALANCE_LIMIT = 0.5     # |balance| above this fraction of the energy scale: numerical failure
+#: the energy scale's floor: the kinetic energy of the automata moving together at this
+#: speed (m/s). A scene at rest (no drive, nothing touching) has energies of round-off
+#: size, whose balance is round-off too; an instability passes the floor within steps.
+BALANCE_FLOOR_SPEED = 1e-3
 
 
 class Interrupted(Exception):
@@ -73,6 +77,7 @@ class SceneRun:
         self.continuum_snapshots = None        # the auto body's continuum (XDMF per snapshot)
         self.next_snapshot = 0.0
         self.e_start = None
+        self._balance_floor = None             # J: the energy scale's floor (BALANCE_FLOOR_SPEED)
         self.t_start = 0.0
         self.x_start = None
         self._work = {}                        # drive -> (rows booked, work J)
@@ -292,7 +297,10 @@ class SceneRun:
         balance = total - self.e_start - w
         self.energy_rows.append([self._time(), e["kinetic"], e["elastic"], e["dissipated"],
                                  e["fracture"], w, balance])
-        scale = max(abs(w), max(abs(r[1]) + abs(r[2]) for r in self.energy_rows), 1e-300)
+        if self._balance_floor is None:
+            self._balance_floor = 0.5 * float(np.sum(self.system.mass)) * BALANCE_FLOOR_SPEED ** 2
+        scale = max(abs(w), max(abs(r[1]) + abs(r[2]) for r in self.energy_rows),
+                    self._balance_floor)
         if not np.isfinite(balance) or abs(balance) > BALANCE_LIMIT * scale:
             raise NumericalError(
                 f"scene {self.scene.info.name!r}: energy balance broken at step "

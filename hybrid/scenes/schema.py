@@ -226,7 +226,7 @@ def parse_scene(data: dict, source: str) -> Scene:
     effects = _effects(top.table("effects", {}))
     records = tuple(_record(t, names, {b.name: b for b in boundaries}) for t in top.tables("records"))
     _unique([r.name for r in records], top, "records", "name")
-    analyses = tuple(_analysis(t, {r.name: r for r in records}, boundaries)
+    analyses = tuple(_analysis(t, {r.name: r for r in records}, boundaries, info.duration)
                      for t in top.tables("analysis"))
     top.close()
     return Scene(source, info, materials, bodies, boundaries, effects, records, analyses, raw=data)
@@ -624,7 +624,11 @@ def _record(t: Table, bodies: dict, boundaries: dict) -> RecordSpec:
     return RecordSpec(name, kind, boundary, body, point, interval)
 
 
-def _analysis(t: Table, records: dict, boundaries) -> AnalysisSpec:
+#: fewest frequencies of the (zero-padded) spectrum an analysis band must hold
+BAND_MIN_FREQUENCIES = 4
+
+
+def _analysis(t: Table, records: dict, boundaries, duration: float) -> AnalysisSpec:
     record = t.string("record")
     if record not in records:
         raise t.error("record", _unknown("record", record, records))
@@ -662,5 +666,15 @@ def _analysis(t: Table, records: dict, boundaries) -> AnalysisSpec:
         pad=t.integer("pad", 8, lo=1, hi=64), band=band, expected=tuple(lines),
         harmonics=t.integer("harmonics", 3, lo=1, hi=20), period_line=period_line,
         period_speed=period_speed)
+    if spec.band is not None:
+        # the spectrum's spacing is at most 1/(pad T) over the record T after the skip
+        record = duration * (1.0 - spec.skip)
+        held = (spec.band[1] - spec.band[0]) * spec.pad * record
+        if held < BAND_MIN_FREQUENCIES:
+            raise t.error("band", f"[{spec.band[0]:g}, {spec.band[1]:g}] Hz holds about "
+                                  f"{held:.2g} frequencies of the spectrum of a {record:.3g} s "
+                                  f"record (scene.duration after the skip, padded {spec.pad}x): "
+                                  f"fewer than {BAND_MIN_FREQUENCIES}; lengthen scene.duration "
+                                  "or widen the band")
     t.close()
     return spec

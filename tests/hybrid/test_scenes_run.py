@@ -174,3 +174,37 @@ def test_sliding_scene_balances_drive_and_pressure_work(tmp_path, capsys):
     e = json.loads(capsys.readouterr().out)["energy"]
     assert e["largest_balance_error_relative"] < 5e-3
     assert 0.95 < e["dissipated_J"] / e["external_work_J"] < 1.0
+
+
+def _at_rest():
+    """The mini scene with its drive at rest and the tip clear of the coating: nothing
+    moves, every energy is round-off (measured ~1e-41 J)."""
+    text = BASE.replace("velocity = [5.0, 0.0, 0.0]", "velocity = [0.0, 0.0, 0.0]")
+    text = text.replace("gap = 0.9", "gap = 1.05")
+    text = text.replace("duration = 1e-10\n", "duration = 2e-10\npreload_steps = 60\n")
+    return parse_scene(tomllib.loads(text + "\n[effects]\nparallel = false\n"), "rest.toml")
+
+
+def test_a_scene_at_rest_is_not_an_energy_failure(tmp_path):
+    """Energies of round-off size balance to round-off: the check's scale has a floor (the
+    automata moving together at BALANCE_FLOOR_SPEED), which a real failure passes (was:
+    "energy balance broken" on 6e-41 J against 9e-41 J, a zero-velocity run stopped)."""
+    from hybrid.scenes.runner import BALANCE_FLOOR_SPEED
+
+    rec = SceneRun(_at_rest(), tmp_path).execute()["energy"]
+    assert np.max(np.abs(rec[:, 1:3])) < 1e-30           # at rest: round-off energies
+    run = SceneRun(_at_rest(), tmp_path / "b")
+    floor = 0.5 * float(np.sum(run.system.mass)) * BALANCE_FLOOR_SPEED ** 2
+    assert np.max(np.abs(rec[:, 6])) < 1e-6 * floor
+
+
+def test_the_energy_check_still_stops_a_balance_above_the_floor(tmp_path, monkeypatch):
+    """The same scene with a fake drive work of 2x the floor: stopped, naming the step."""
+    from hybrid.scenes.runner import BALANCE_FLOOR_SPEED
+    from mca.errors import NumericalError
+
+    run = SceneRun(_at_rest(), tmp_path)
+    floor = 0.5 * float(np.sum(run.system.mass)) * BALANCE_FLOOR_SPEED ** 2
+    monkeypatch.setattr(SceneRun, "drive_work", lambda self: 2.0 * floor if self.e_start is not None else 0.0)
+    with pytest.raises(NumericalError, match="energy balance broken at step"):
+        run.execute()

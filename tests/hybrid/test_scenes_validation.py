@@ -108,6 +108,7 @@ CASES = [
     ("records.0.boundary", "driv", "records[0].boundary", "did you mean 'drive'"),
     ("bodies.2.place.on", "coat", "bodies[2].place.on", "did you mean 'coating'"),
     ("analysis.0.record", "frictio", "analysis[0].record", "did you mean 'friction'"),
+    ("analysis.0.band", [5e7, 6e7], "analysis[0].band", "frequencies of the spectrum"),     # record too short
 ]
 
 
