@@ -40,7 +40,7 @@ from numba import njit
 FASTMATH = {"nsz", "arcp", "contract", "afn", "reassoc"}
 JIT = dict(cache=True, fastmath=set(FASTMATH), nogil=True, error_model="numpy")
 
-#: cells per block (scratch ~ 36 rows of R doubles = 21 KiB: stays in L1)
+#: cells per block (scratch ~ 40 rows of R doubles = 23 KiB: stays in L1)
 B = 64
 #: row stride of the scratch (doubles); B + 8 keeps rows off 4 KiB multiples
 R = B + 8
@@ -253,37 +253,40 @@ def _block_step(G, S, F, sg, nb, h, hw, ldt, m1, m2, r2k, r4m):
 
 
 @njit(**JIT)
-def _block_step_cells(G, S, F, sg, M, nb, h, hw, dt):
-    """``_block_step`` with each cell's own material (several materials): M rows 0-3 the
+def _block_step_cells(G, S, F, sg, nb, h, hw, dt):
+    """``_block_step`` with each cell's own material (several materials): G rows 18-21 the
     block's λ, μ (Pa), 1/(2 (λ + 2μ/3)), 1/(4 μ) (1/Pa) per cell, as ``cell_lame``
-    gives them (``_gather_lame``). Returns the complementary energy * 6 (J)."""
+    gives them (``_gather_lame``; in G, not in an array of their own: with a fifth array
+    the step measured 1.39x the one-material step's time, in G its loop compiles as that
+    one's, 257 against 254 packed AVX-512 operations). Returns the complementary energy
+    * 6 (J)."""
     energy = 0.0
     for j in range(nb):
         E1x, E1y, E1z = G[j], G[R + j], G[2 * R + j]
         E2x, E2y, E2z = G[3 * R + j], G[4 * R + j], G[5 * R + j]
         E3x, E3y, E3z = G[6 * R + j], G[7 * R + j], G[8 * R + j]
-        m1 = M[R + j] * dt
+        m1 = G[19 * R + j] * dt
         det, sxx, syy, szz, syz, sxz, sxy = _cell_stress(
             E1x, E1y, E1z, E2x, E2y, E2z, E3x, E3y, E3z,
             G[9 * R + j], G[10 * R + j], G[11 * R + j], G[12 * R + j], G[13 * R + j],
             G[14 * R + j], G[15 * R + j], G[16 * R + j], G[17 * R + j],
             S[j], S[R + j], S[2 * R + j], S[3 * R + j], S[4 * R + j], S[5 * R + j],
-            h, hw, M[j] * dt, m1, 2.0 * m1)
+            h, hw, G[18 * R + j] * dt, m1, 2.0 * m1)
         S[j], S[R + j], S[2 * R + j] = sxx, syy, szz
         S[3 * R + j], S[4 * R + j], S[5 * R + j] = syz, sxz, sxy
         F[10 * R + j] = det * sg[j]
         energy += _store_forces(F, j, E1x, E1y, E1z, E2x, E2y, E2z, E3x, E3y, E3z,
-                                sxx, syy, szz, syz, sxz, sxy, sg[j], M[2 * R + j],
-                                M[3 * R + j])
+                                sxx, syy, szz, syz, sxz, sxy, sg[j], G[20 * R + j],
+                                G[21 * R + j])
     return energy
 
 
 @njit(**JIT)
-def _gather_lame(lame, M, first, nb):
-    """The block's rows of ``cell_lame`` (4, nc) into M (4 rows of R)."""
+def _gather_lame(lame, G, first, nb):
+    """The block's rows of ``cell_lame`` (4, nc) into G rows 18-21."""
     for k in range(4):
         for j in range(nb):
-            M[k * R + j] = lame[k, first + j]
+            G[(18 + k) * R + j] = lame[k, first + j]
 
 
 def cell_lame(lmbda, mu) -> np.ndarray:
@@ -357,19 +360,18 @@ def hypoelastic_step_force_blocked(cells, x, v, dt, lmbda, mu, sign6, sigma, f, 
     cf, xf, vf = cells.reshape(-1), x.reshape(-1), v.reshape(-1)
     sf, ff = sigma.reshape(-1), f.reshape(-1)
     h, hw, ldt, m1, m2, r2k, r4m = step_constants(dt, lmbda, mu, jaumann)
-    G = np.empty(18 * R)
+    G = np.empty(22 * R)      # rows 18-21: the several-material path's constants
     S = np.empty(6 * R)
     F = np.zeros(11 * R)
     sg = np.empty(R)
-    M = np.empty(4 * R)
     energy = 0.0
     bad = -1
     for first in range(0, nc, B):
         nb = min(B, nc - first)
         _gather(cf, xf, vf, sf, sign6, G, S, sg, first, nb)
         if lame is not None:
-            _gather_lame(lame, M, first, nb)
-            energy += _block_step_cells(G, S, F, sg, M, nb, h, hw, dt)
+            _gather_lame(lame, G, first, nb)
+            energy += _block_step_cells(G, S, F, sg, nb, h, hw, dt)
         elif parts == 3:
             energy += _block_step(G, S, F, sg, nb, h, hw, ldt, m1, m2, r2k, r4m)
         elif parts == 1:

@@ -109,11 +109,10 @@ def hypoelastic_step_force_parts(cells, x, v, dt, lmbda, mu, sign6, sigma, f, ja
     sf, ff = sigma.reshape(-1), f.reshape(-1)
     h, hw, ldt, m1, m2, r2k, r4m = step_constants(dt, lmbda, mu, jaumann)
     for p in prange(n_parts):
-        G = np.empty(18 * R)
+        G = np.empty(22 * R)      # rows 18-21: the several-material path's constants
         S = np.empty(6 * R)
         F = np.zeros(11 * R)
         sg = np.empty(R)
-        M = np.empty(4 * R)
         bt = buf[p]
         bt[:] = 0.0
         energy = 0.0
@@ -123,8 +122,8 @@ def hypoelastic_step_force_parts(cells, x, v, dt, lmbda, mu, sign6, sigma, f, ja
             nb = min(B, stop - first)
             _gather(cf, xf, vf, sf, sign6, G, S, sg, first, nb)
             if lame is not None:
-                _gather_lame(lame, M, first, nb)
-                energy += _block_step_cells(G, S, F, sg, M, nb, h, hw, dt)
+                _gather_lame(lame, G, first, nb)
+                energy += _block_step_cells(G, S, F, sg, nb, h, hw, dt)
             else:
                 energy += _block_step(G, S, F, sg, nb, h, hw, ldt, m1, m2, r2k, r4m)
             if bad < 0:

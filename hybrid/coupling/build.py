@@ -46,6 +46,10 @@ class HybridModel:
         return self.step.stable_dt()
 
     def advance(self, n_steps: int, **kwargs) -> None:
+        """``n_steps`` coupled steps (``CoupledStep.advance``: ``check_every``, ``sample``).
+        The energies' sample at the last step costs a force evaluation and an energy sum of
+        the automata (about 2.5 step-times on the full-size auto scene); a loop of single
+        steps that does not read ``energies()`` passes ``sample=False``."""
         self.step.advance(n_steps, **kwargs)
 
     def energies(self) -> dict:
