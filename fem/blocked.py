@@ -255,11 +255,11 @@ def _block_step(G, S, F, sg, nb, h, hw, ldt, m1, m2, r2k, r4m):
 @njit(**JIT)
 def _block_step_cells(G, S, F, sg, nb, h, hw, dt):
     """``_block_step`` with each cell's own material (several materials): G rows 18-21 the
-    block's λ, μ (Pa), 1/(2 (λ + 2μ/3)), 1/(4 μ) (1/Pa) per cell, as ``cell_lame``
-    gives them (``_gather_lame``; in G, not in an array of their own: with a fifth array
-    the step measured 1.39x the one-material step's time, in G its loop compiles as that
-    one's, 257 against 254 packed AVX-512 operations). Returns the complementary energy
-    * 6 (J)."""
+    block's λ, μ (Pa), 1/(2 (λ + 2μ/3)), 1/(4 μ) (1/Pa) per cell, from the table of
+    ``cell_lame`` (``_gather_lame``; in G, not in an array of their own: with a fifth
+    array the step measured 1.39x the one-material step's time, in G its loop compiles as
+    that one's, 257 against 254 packed AVX-512 operations). Returns the complementary
+    energy * 6 (J)."""
     energy = 0.0
     for j in range(nb):
         E1x, E1y, E1z = G[j], G[R + j], G[2 * R + j]
@@ -283,18 +283,30 @@ def _block_step_cells(G, S, F, sg, nb, h, hw, dt):
 
 @njit(**JIT)
 def _gather_lame(lame, G, first, nb):
-    """The block's rows of ``cell_lame`` (4, nc) into G rows 18-21."""
-    for k in range(4):
-        for j in range(nb):
-            G[(18 + k) * R + j] = lame[k, first + j]
+    """The block's cells' constants (``cell_lame``'s table rows by the cells' material
+    index) into G rows 18-21."""
+    table, index = lame
+    for j in range(nb):
+        m = np.uint64(index[first + j])
+        G[18 * R + j] = table[m, 0]
+        G[19 * R + j] = table[m, 1]
+        G[20 * R + j] = table[m, 2]
+        G[21 * R + j] = table[m, 3]
 
 
-def cell_lame(lmbda, mu) -> np.ndarray:
-    """(4, nc) per-cell material rows of the several-material step: λ, μ (Pa),
-    1/(2 (λ + 2μ/3)) and 1/(4 μ) (1/Pa) from (nc,) Lamé constants."""
-    lmbda, mu = np.asarray(lmbda, float), np.asarray(mu, float)
-    return np.ascontiguousarray(np.stack([lmbda, mu, 1.0 / (2.0 * (lmbda + 2.0 * mu / 3.0)),
-                                          1.0 / (4.0 * mu)]))
+def cell_lame(lame, index) -> tuple:
+    """The several-material step's constants: (table (n_materials, 4) of λ, μ (Pa),
+    1/(2 (λ + 2μ/3)) and 1/(4 μ) (1/Pa) from ``lame`` (n_materials, 2) Lamé constants;
+    each cell's row ``index`` (nc,) as uint32). A byte-sized read per cell: the 4
+    constants per cell as rows of their own measured 1.3x the one-material step."""
+    lame = np.asarray(lame, float).reshape(-1, 2)
+    lm, mu = lame[:, 0], lame[:, 1]
+    table = np.ascontiguousarray(np.stack([lm, mu, 1.0 / (2.0 * (lm + 2.0 * mu / 3.0)),
+                                           1.0 / (4.0 * mu)], axis=1))
+    index = np.ascontiguousarray(index, dtype=np.uint32)
+    if index.size and int(index.max()) >= len(table):
+        raise ValueError("cell_lame: a cell's index beyond the table")
+    return table, index
 
 
 @njit(**JIT)
@@ -344,7 +356,7 @@ def hypoelastic_step_force_blocked(cells, x, v, dt, lmbda, mu, sign6, sigma, f, 
     """``kernels.hypoelastic_step_force`` in SIMD blocks (same arguments and results to
     round-off; tested): stress sigma^n -> sigma^{n+1} in place, ``f += f_int``.
 
-    ``lame`` (several materials): (4, nc) per-cell rows of ``cell_lame``, used instead of
+    ``lame`` (several materials): ``cell_lame``'s (table, index), used instead of
     ``lmbda``, ``mu`` (the full step only, ``parts`` = 3); None (default) compiles the
     one-material step alone.
 

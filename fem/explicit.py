@@ -310,7 +310,7 @@ class ExplicitSolver:
         ghost cells, by centroid), DG0 Functions of rho, K, G for the forms and the
         cells' impedances for the dashpots."""
         self.cell_material = None           # (n_all,) index into self.materials, or None
-        self._lame_cells = None             # several materials: (4, nc) fem.blocked.cell_lame
+        self._lame_cells = None             # several materials: fem.blocked.cell_lame's (table, index)
         self._rho, self._Kc, self._Gc = self.material.rho, self.material.K, self.material.G
         self._cell_impedance = None
         if material_of is None:
@@ -343,8 +343,7 @@ class ExplicitSolver:
         tab = np.array([[m.rho * m.vS, m.rho * (m.vP - m.vS)] for m in self.materials])
         self._cell_impedance = tab[idx]
         from fem.blocked import cell_lame
-        lame = np.array([m.lame for m in self.materials])[idx[: self.n_cells]]
-        self._lame_cells = cell_lame(lame[:, 0], lame[:, 1])   # (4, nc) for the fused step
+        self._lame_cells = cell_lame([m.lame for m in self.materials], idx[: self.n_cells])
 
     def _setup_weight(self, weight, floor, quadrature):
         """The continuum weight (fem/weights.py) and the per-cell force weights: the kernels'

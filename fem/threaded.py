@@ -102,7 +102,7 @@ def hypoelastic_step_force_parts(cells, x, v, dt, lmbda, mu, sign6, sigma, f, ja
     ``buf`` (n_parts, 3 n_shared), ``energy_p`` (n_parts,), ``bad_p`` (n_parts,) int64:
     scratch owned by the caller (overwritten). Returns (first inverted/degenerate cell or
     −1, complementary elastic energy (J)) as the one-thread kernel does. ``lame``: the
-    several-material rows (fem.blocked.cell_lame), or None.
+    several-material (table, index) of fem.blocked.cell_lame, or None.
     """
     n_parts = bounds.shape[0] - 1
     cf, xf, vf = cells.reshape(-1), x.reshape(-1), v.reshape(-1)

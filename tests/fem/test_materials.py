@@ -161,15 +161,15 @@ def test_per_cell_hypoelastic_step_is_each_material_s_own_step(threads):
     sigma0 = 1e8 * rng.standard_normal((s.n_cells, 6))
     dt = 1e-6
     mat = s.cell_material[: s.n_cells]
-    lame = np.array([m.lame for m in s.materials])[mat]
+    lame = cell_lame([m.lame for m in s.materials], mat)
     cells_u = s.cells.astype(np.uint32)
     sig, f = sigma0.copy(), np.zeros_like(x)
     if threads == 1:
         bad, energy = hypoelastic_step_force_blocked(cells_u, x, v, dt, 1.0, 1.0, s.sign6, sig,
-                                                     f, True, lame=cell_lame(*lame.T))
+                                                     f, True, lame=lame)
     else:
         bad, energy = PartedStep(cells_u, s.n_nodes, threads)(
-            cells_u, x, v, dt, 1.0, 1.0, s.sign6, sig, f, True, lame=cell_lame(*lame.T))
+            cells_u, x, v, dt, 1.0, 1.0, s.sign6, sig, f, True, lame=lame)
     assert bad == -1
     sig_ref, f_ref, e_ref = np.empty_like(sigma0), np.zeros_like(x), 0.0
     for k, m in enumerate(s.materials):
