@@ -256,10 +256,9 @@ def _block_step(G, S, F, sg, nb, h, hw, ldt, m1, m2, r2k, r4m):
 def _block_step_cells(G, S, F, sg, nb, h, hw, dt):
     """``_block_step`` with each cell's own material (several materials): G rows 18-21 the
     block's λ, μ (Pa), 1/(2 (λ + 2μ/3)), 1/(4 μ) (1/Pa) per cell, from the table of
-    ``cell_lame`` (``_gather_lame``; in G, not in an array of their own: with a fifth
-    array the step measured 1.39x the one-material step's time, in G its loop compiles as
-    that one's, 257 against 254 packed AVX-512 operations). Returns the complementary
-    energy * 6 (J)."""
+    ``cell_lame`` (``_gather_lame``; in G, not in an array of their own, so that the
+    loop's arrays are the one-material loop's: it compiles as that one does, 257 against
+    254 packed AVX-512 operations). Returns the complementary energy * 6 (J)."""
     energy = 0.0
     for j in range(nb):
         E1x, E1y, E1z = G[j], G[R + j], G[2 * R + j]
@@ -297,8 +296,8 @@ def _gather_lame(lame, G, first, nb):
 def cell_lame(lame, index) -> tuple:
     """The several-material step's constants: (table (n_materials, 4) of λ, μ (Pa),
     1/(2 (λ + 2μ/3)) and 1/(4 μ) (1/Pa) from ``lame`` (n_materials, 2) Lamé constants;
-    each cell's row ``index`` (nc,) as uint32). A byte-sized read per cell: the 4
-    constants per cell as rows of their own measured 1.3x the one-material step."""
+    each cell's row ``index`` (nc,) as uint32): one index read per cell, the table
+    stays in L1."""
     lame = np.asarray(lame, float).reshape(-1, 2)
     lm, mu = lame[:, 0], lame[:, 1]
     table = np.ascontiguousarray(np.stack([lm, mu, 1.0 / (2.0 * (lm + 2.0 * mu / 3.0)),
