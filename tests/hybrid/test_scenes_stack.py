@@ -51,11 +51,14 @@ def _forces(rec):
 
 
 def test_stacked_continuum_gives_the_forces_of_the_all_automata_scene(tmp_path):
-    """200 ps of sliding at 5 m/s. Measured, hybrid against all automata: F_x −1.7 %, F_z
-    −2.4 % (the same −1.4 / −2.6 % with a ZrO2 substrate: the shallow 3-row zone's, not the
-    interface's); energy balance −4.4e-4 of the drive's work (all automata +7.8e-4).
-    Steel → ZrO2 under the coating lowers |F_z| by 1.24 % in the hybrid and 1.08 % with
-    automata throughout (ratio 1.15); were the substrate's material lost, it would not move."""
+    """200 ps of sliding at 5 m/s. Measured, hybrid against all automata: F_x −1.66 %, F_z
+    −2.42 % (−1.34 / −2.58 % with a ZrO2 substrate: the shallow 3-row zone's, not the
+    interface's); energy balance −4.45e-4 of the drive's work (all automata +7.8e-4).
+    Steel → ZrO2 under the coating lowers |F_z| by 1.22 % in the hybrid and 1.07 % with
+    automata throughout (ratio 1.15); were the substrate's material lost, it would not move.
+    The two-material continuum leaves the linear path for the hypoelastic one at step 60
+    (displacement gradient 1.6e-3; before the several-material hypoelastic step it stayed
+    linear: F_x −1.7 %, F_z −2.4 %, ratio 1.15, the same to the digits given)."""
     out = {}
     for sub, coat, mat in (("fem", "auto", "steel"), ("mca", "mca", "steel"),
                            ("fem", "auto", "zro2"), ("mca", "mca", "zro2")):
@@ -75,7 +78,7 @@ def test_stacked_continuum_gives_the_forces_of_the_all_automata_scene(tmp_path):
     rho = np.array([m.rho for m in solver.materials])[solver.cell_material[:solver.n_cells]]
     assert np.all(rho[below] == 7800.0) and np.all(rho[~below] == 5600.0)
     assert below.any() and (~below).any()
-    assert "2 materials" in solver.kinematics_reason
+    assert solver.kinematics == "hypoelastic" and "switched from linear" in solver.kinematics_reason
 
 
 STACK = stack_text()
