@@ -311,6 +311,7 @@ class ExplicitSolver:
         cells' impedances for the dashpots."""
         self.cell_material = None           # (n_all,) index into self.materials, or None
         self._lame_cells = None             # several materials: fem.blocked.cell_lame's (table, index)
+        self._material_cells = None         # several materials: each one's owned cells (index arrays)
         self._rho, self._Kc, self._Gc = self.material.rho, self.material.K, self.material.G
         self._cell_impedance = None
         if material_of is None:
@@ -344,6 +345,8 @@ class ExplicitSolver:
         self._cell_impedance = tab[idx]
         from fem.blocked import cell_lame
         self._lame_cells = cell_lame([m.lame for m in self.materials], idx[: self.n_cells])
+        self._material_cells = [np.flatnonzero(idx[: self.n_cells] == k)
+                                for k in range(len(self.materials))]
 
     def _setup_weight(self, weight, floor, quadrature):
         """The continuum weight (fem/weights.py) and the per-cell force weights: the kernels'
@@ -526,14 +529,10 @@ class ExplicitSolver:
             v2 = self._va.reshape(-1, 3) if dt > 0.0 else np.zeros_like(self._x)
             step = (kernels.hypoelastic_step_force_blocked if self._parted is None
                     else self._parted)
-            if self._lame_cells is None:
-                bad, self._stored = step(self._cells_u, self._x, v2, dt, self.lmbda, self.mu,
-                                         self._sign6_force, self.sigma, fa.reshape(-1, 3),
-                                         self.objective)
-            else:
-                bad, self._stored = step(self._cells_u, self._x, v2, dt, self.lmbda, self.mu,
-                                         self._sign6_force, self.sigma, fa.reshape(-1, 3),
-                                         self.objective, lame=self._lame_cells)
+            # lame None (one material) compiles the one-material step alone
+            bad, self._stored = step(self._cells_u, self._x, v2, dt, self.lmbda, self.mu,
+                                     self._sign6_force, self.sigma, fa.reshape(-1, 3),
+                                     self.objective, lame=self._lame_cells)
             if self.comm.size > 1:
                 _sum_ghosts(f)
         else:
@@ -1315,8 +1314,7 @@ class ExplicitSolver:
         if self.cell_material is None:
             kernel(*args(self.cells, self.lmbda, self.mu, out))
             return
-        for k, mat in enumerate(self.materials):
-            sel = np.flatnonzero(self.cell_material[: self.n_cells] == k)
+        for mat, sel in zip(self.materials, self._material_cells):
             part = np.empty((len(sel), 6))
             kernel(*args(np.ascontiguousarray(self.cells[sel]), *mat.lame, part))
             out[sel] = part

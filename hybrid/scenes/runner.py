@@ -77,7 +77,8 @@ class SceneRun:
         self.continuum_snapshots = None        # the auto body's continuum (XDMF per snapshot)
         self.next_snapshot = 0.0
         self.e_start = None
-        self._balance_floor = None             # J: the energy scale's floor (BALANCE_FLOOR_SPEED)
+        # J: the energy scale's floor (BALANCE_FLOOR_SPEED)
+        self._balance_floor = 0.5 * float(np.sum(self.system.mass)) * BALANCE_FLOOR_SPEED ** 2
         self.t_start = 0.0
         self.x_start = None
         self._work = {}                        # drive -> (rows booked, work J)
@@ -297,8 +298,6 @@ class SceneRun:
         balance = total - self.e_start - w
         self.energy_rows.append([self._time(), e["kinetic"], e["elastic"], e["dissipated"],
                                  e["fracture"], w, balance])
-        if self._balance_floor is None:
-            self._balance_floor = 0.5 * float(np.sum(self.system.mass)) * BALANCE_FLOOR_SPEED ** 2
         scale = max(abs(w), max(abs(r[1]) + abs(r[2]) for r in self.energy_rows),
                     self._balance_floor)
         if not np.isfinite(balance) or abs(balance) > BALANCE_LIMIT * scale:
