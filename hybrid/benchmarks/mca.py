@@ -178,7 +178,8 @@ def _split(s, steps: int) -> tuple:
         t1 = time.perf_counter()
         k.sweep_pass(p0, v0, w0, po, vo, wo, force, torque, xi, kind, ktab, h0, ho, shift, bcm,
                      bcv, fext, *wts, damp, diss, dt, dt, dt, pj, lay.own_ptr, lay.own_pair,
-                     lay.block_lo, lay.cross_ptr, lay.is_halo, lay.acc, lay.cross_buf, buf, *nc)
+                     lay.block_lo, lay.cross_ptr, lay.is_halo, lay.acc, lay.cross_buf,
+                     lay.chunk_buf, buf, *nc)
         t2 = time.perf_counter()
         if lay.halo.shape[0]:
             k.halo_pass(p0, v0, w0, po, vo, wo, force, torque, kind, ktab, bcm, bcv, fext,

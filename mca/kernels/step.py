@@ -257,7 +257,7 @@ def _build(cfg):
         sweep(p, v, w, po, vo, wo, force, torque, xi_bar, kind, ktab, h, ho, shift, bc_mask,
               bc_vel, f_ext, w_aut, w_pair, damping, diss, dt_kick, dt, dt_hist, pair_j,
               lay.own_ptr, lay.own_pair, lay.block_lo, lay.cross_ptr, lay.is_halo, lay.acc,
-              lay.cross_buf, pair_buf, f_c, t_c, d_c)
+              lay.cross_buf, lay.chunk_buf, pair_buf, f_c, t_c, d_c)
         if lay.halo.shape[0]:
             halo(p, v, w, po, vo, wo, force, torque, kind, ktab, bc_mask, bc_vel, f_ext, w_aut,
                  damping, diss, dt_kick, dt, lay.halo, lay.halo_ptr, lay.halo_slot, lay.acc,

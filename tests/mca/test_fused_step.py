@@ -116,3 +116,18 @@ def test_result_does_not_depend_on_the_block_cut(case):
         for k, (a, b) in enumerate(zip(a_step, b_step)):
             change = a - start[k] if k < 3 else a      # positions/velocities: their change
             _close(b - (start[k] if k < 3 else 0.0), change, change)
+
+
+def test_an_automaton_owning_more_pairs_than_a_sweep_chunk_is_refused():
+    """The chunked sweep (kernels/sweep.py) gathers an automaton's owned pairs into one chunk
+    of at most CHUNK columns: a pair list that gives one automaton more (no packing does: 12
+    neighbours at most) is refused when its layout is built, naming the automaton, instead
+    of writing past the chunk's rows."""
+    from mca.kernels.sweep import CHUNK, sweep_layout
+
+    n = CHUNK + 3
+    pair_j = np.arange(1, CHUNK + 2)                  # automaton 0 owns CHUNK + 1 pairs
+    with pytest.raises(ValueError, match=f"automaton 0 owns {CHUNK + 1} pairs"):
+        sweep_layout(n, np.zeros(CHUNK + 1, np.int64), pair_j, 1, 7)
+    lay = sweep_layout(n, np.zeros(CHUNK, np.int64), pair_j[:CHUNK], 1, 7)   # CHUNK: accepted
+    assert lay.chunk_buf.shape[0] == 1 and lay.own_ptr[1] == CHUNK
