@@ -28,10 +28,12 @@ positions x^n, half-step velocities v^{n−1/2}, ω^{n−1/2}, pair history at t
 3. ``averaged_rotation_pass`` turns the torques into forces and integrates into the other
    state buffer (it reads the neighbours' positions, so that state is double-buffered).
 
-Where the time goes (FCC, explicit rotation, 10⁵ automata, 2 threads): pass 2 ≈ 80 %,
-pass 1 ≈ 15 %, halo ≈ 2 %; pass 2 is bound by the pair law's arithmetic (scalar: its
-three square roots and two divisions per pair), no longer by memory traffic (the former
-per-pair buffer between a pair pass and a gather moved ~2/3 of the step's bytes).
+Where the time goes (FCC, explicit rotation, 10⁵ automata; ``hybrid bench mca``'s split):
+pass 2 ≈ 87 %, pass 1 ≈ 13 %, halo < 1 % (1 and 2 threads). Pass 2 evaluates the tangential
+law over chunks of gathered pairs in one vectorised loop (kernels/sweep.py): the law itself
+≈ 50 ns per automaton on 1 thread (measured by leaving it out), the gather, the scatter and
+the integration ≈ 170 ns — the scalar indexed loads and stores around the law, not the
+memory traffic (≈ 12 % of the measured copy bandwidth), now bound the step.
 
 Why the mean strains use the geometric split: the force of the equal-stress split with
 these ξ̄ is exactly −∂U/∂r of the elastic energy U = Σ_i Ω0 D [G Var_i(ξ) + K D ξ̄_i²/2]
