@@ -196,6 +196,60 @@ def weighted_central_stress(sig, w_pair, w_a, w_b, mean_a, mean_b, beta_q):
 
 
 @numba.njit(**JIT_FLAGS)
+def owner_sums(acc, ia, USE_OMEGA, DISSIPATION, COL_D):
+    """Automaton ia's sums so far (force, torque, dissipation rate) from its accumulator:
+    the pairs (k, ia), k < ia, already evaluated in the sweep."""
+    tx = ty = tz = dsum = 0.0
+    if USE_OMEGA:
+        tx, ty, tz = acc[ia, 3], acc[ia, 4], acc[ia, 5]
+    if DISSIPATION:
+        dsum = acc[ia, COL_D]
+    return acc[ia, 0], acc[ia, 1], acc[ia, 2], tx, ty, tz, dsum
+
+
+@numba.njit(**JIT_FLAGS)
+def to_partner(acc, cross_buf, c, ib, hi, Fx, Fy, Fz, tbx, tby, tbz, half_diss, USE_OMEGA,
+               DISSIPATION, COL_D):
+    """+F (and the partner's torque, half the dissipation) on ib: into its accumulator when
+    it is in the block (ib < hi), else into cross row c; returns the next cross row."""
+    if ib < hi:
+        acc[ib, 0] += Fx
+        acc[ib, 1] += Fy
+        acc[ib, 2] += Fz
+        if USE_OMEGA:
+            acc[ib, 3] += tbx
+            acc[ib, 4] += tby
+            acc[ib, 5] += tbz
+        if DISSIPATION:
+            acc[ib, COL_D] += half_diss
+        return c
+    cross_buf[c, 0] = Fx
+    cross_buf[c, 1] = Fy
+    cross_buf[c, 2] = Fz
+    if USE_OMEGA:
+        cross_buf[c, 3] = tbx
+        cross_buf[c, 4] = tby
+        cross_buf[c, 5] = tbz
+    if DISSIPATION:
+        cross_buf[c, COL_D] = half_diss
+    return c + 1
+
+
+@numba.njit(**JIT_FLAGS)
+def store_sums(acc, i, fx, fy, fz, tx, ty, tz, dsum, USE_OMEGA, DISSIPATION, COL_D):
+    """Write automaton i's sums into its accumulator row (0 to reset it)."""
+    acc[i, 0] = fx
+    acc[i, 1] = fy
+    acc[i, 2] = fz
+    if USE_OMEGA:
+        acc[i, 3] = tx
+        acc[i, 4] = ty
+        acc[i, 5] = tz
+    if DISSIPATION:
+        acc[i, COL_D] = dsum
+
+
+@numba.njit(**JIT_FLAGS)
 def fill_kind_constants(buf, j0, j1, ktab, ka, kb, SHEAR, BENDING, VISC_N, VISC_T,
                         REST_OFFSET):
     """Rows R_AA … R_AB of chunk columns j0 … j1−1: the constants of a pair of kinds
@@ -614,19 +668,7 @@ def build_sweep(*, PERIODIC, REST_OFFSET, SHEAR, USE_OMEGA, BENDING, VISC_N, VIS
                     # accumulator in registers), +F on the partner; an automaton is complete
                     # once its own pairs are in (pairs (k, i), k < i, came before): finished ----
                     for ia in range(g0, g1):
-                        fx = acc[ia, 0]
-                        fy = acc[ia, 1]
-                        fz = acc[ia, 2]
-                        tx = 0.0
-                        ty = 0.0
-                        tz = 0.0
-                        dsum = 0.0
-                        if USE_OMEGA:
-                            tx = acc[ia, 3]
-                            ty = acc[ia, 4]
-                            tz = acc[ia, 5]
-                        if DISSIPATION:
-                            dsum = acc[ia, COL_D]
+                        fx, fy, fz, tx, ty, tz, dsum = owner_sums(acc, ia, USE_OMEGA, DISSIPATION, COL_D)
                         for k in range(own_ptr[ia], own_ptr[ia + 1]):
                             j = k - k0
                             p = own_pair[k]
@@ -668,48 +710,16 @@ def build_sweep(*, PERIODIC, REST_OFFSET, SHEAR, USE_OMEGA, BENDING, VISC_N, VIS
                                 tz += buf[O_TAZ * CHUNK + j]
                             if DISSIPATION:
                                 dsum += half_diss
-                            if ib < hi:
-                                acc[ib, 0] += Fx
-                                acc[ib, 1] += Fy
-                                acc[ib, 2] += Fz
-                                if USE_OMEGA:
-                                    acc[ib, 3] += buf[O_TBX * CHUNK + j]
-                                    acc[ib, 4] += buf[O_TBY * CHUNK + j]
-                                    acc[ib, 5] += buf[O_TBZ * CHUNK + j]
-                                if DISSIPATION:
-                                    acc[ib, COL_D] += half_diss
-                            else:
-                                cross_buf[c, 0] = Fx
-                                cross_buf[c, 1] = Fy
-                                cross_buf[c, 2] = Fz
-                                if USE_OMEGA:
-                                    cross_buf[c, 3] = buf[O_TBX * CHUNK + j]
-                                    cross_buf[c, 4] = buf[O_TBY * CHUNK + j]
-                                    cross_buf[c, 5] = buf[O_TBZ * CHUNK + j]
-                                if DISSIPATION:
-                                    cross_buf[c, COL_D] = half_diss
-                                c += 1
+                            c = to_partner(acc, cross_buf, c, ib, hi, Fx, Fy, Fz, buf[O_TBX * CHUNK + j],
+                                           buf[O_TBY * CHUNK + j], buf[O_TBZ * CHUNK + j], half_diss,
+                                           USE_OMEGA, DISSIPATION, COL_D)
                         if is_halo[ia]:
                             # the halo pass adds its cross rows and finishes it
-                            acc[ia, 0] = fx
-                            acc[ia, 1] = fy
-                            acc[ia, 2] = fz
-                            if USE_OMEGA:
-                                acc[ia, 3] = tx
-                                acc[ia, 4] = ty
-                                acc[ia, 5] = tz
-                            if DISSIPATION:
-                                acc[ia, COL_D] = dsum
+                            store_sums(acc, ia, fx, fy, fz, tx, ty, tz, dsum, USE_OMEGA, DISSIPATION,
+                                       COL_D)
                             continue
-                        acc[ia, 0] = 0.0
-                        acc[ia, 1] = 0.0
-                        acc[ia, 2] = 0.0
-                        if USE_OMEGA:
-                            acc[ia, 3] = 0.0
-                            acc[ia, 4] = 0.0
-                            acc[ia, 5] = 0.0
-                        if DISSIPATION:
-                            acc[ia, COL_D] = 0.0
+                        store_sums(acc, ia, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, USE_OMEGA, DISSIPATION,
+                                   COL_D)
                         finish(ia, fx, fy, fz, tx, ty, tz, dsum, pos, vel, omg, pos_out, vel_out,
                                omg_out, force, torque, kind, ktab, bc_mask, bc_vel, f_ext, w_aut,
                                damping, diss, dt_kick, dt, f_contact, t_contact, diss_contact,
@@ -720,19 +730,7 @@ def build_sweep(*, PERIODIC, REST_OFFSET, SHEAR, USE_OMEGA, BENDING, VISC_N, VIS
                 # central law only: cheaper evaluated where the pair is read (chunking it
                 # was 1.2x slower: its few operations do not pay for the gather and scatter)
                 for ia in range(block_lo[blk], hi):
-                    fx = acc[ia, 0]
-                    fy = acc[ia, 1]
-                    fz = acc[ia, 2]
-                    tx = 0.0
-                    ty = 0.0
-                    tz = 0.0
-                    dsum = 0.0
-                    if USE_OMEGA:
-                        tx = acc[ia, 3]
-                        ty = acc[ia, 4]
-                        tz = acc[ia, 5]
-                    if DISSIPATION:
-                        dsum = acc[ia, COL_D]
+                    fx, fy, fz, tx, ty, tz, dsum = owner_sums(acc, ia, USE_OMEGA, DISSIPATION, COL_D)
                     for k in range(own_ptr[ia], own_ptr[ia + 1]):
                         p = own_pair[k]
                         ib = pair_j[p]
@@ -820,47 +818,14 @@ def build_sweep(*, PERIODIC, REST_OFFSET, SHEAR, USE_OMEGA, BENDING, VISC_N, VIS
                             tz += tqa_z
                         if DISSIPATION:
                             dsum += 0.5 * pair_diss
-                        if ib < hi:
-                            acc[ib, 0] += Fx
-                            acc[ib, 1] += Fy
-                            acc[ib, 2] += Fz
-                            if USE_OMEGA:
-                                acc[ib, 3] += tqb_x
-                                acc[ib, 4] += tqb_y
-                                acc[ib, 5] += tqb_z
-                            if DISSIPATION:
-                                acc[ib, COL_D] += 0.5 * pair_diss
-                        else:
-                            cross_buf[c, 0] = Fx
-                            cross_buf[c, 1] = Fy
-                            cross_buf[c, 2] = Fz
-                            if USE_OMEGA:
-                                cross_buf[c, 3] = tqb_x
-                                cross_buf[c, 4] = tqb_y
-                                cross_buf[c, 5] = tqb_z
-                            if DISSIPATION:
-                                cross_buf[c, COL_D] = 0.5 * pair_diss
-                            c += 1
+                        c = to_partner(acc, cross_buf, c, ib, hi, Fx, Fy, Fz, tqb_x, tqb_y, tqb_z,
+                                       0.5 * pair_diss, USE_OMEGA, DISSIPATION, COL_D)
                     if is_halo[ia]:
-                        acc[ia, 0] = fx
-                        acc[ia, 1] = fy
-                        acc[ia, 2] = fz
-                        if USE_OMEGA:
-                            acc[ia, 3] = tx
-                            acc[ia, 4] = ty
-                            acc[ia, 5] = tz
-                        if DISSIPATION:
-                            acc[ia, COL_D] = dsum
+                        store_sums(acc, ia, fx, fy, fz, tx, ty, tz, dsum, USE_OMEGA, DISSIPATION,
+                                   COL_D)
                     else:
-                        acc[ia, 0] = 0.0
-                        acc[ia, 1] = 0.0
-                        acc[ia, 2] = 0.0
-                        if USE_OMEGA:
-                            acc[ia, 3] = 0.0
-                            acc[ia, 4] = 0.0
-                            acc[ia, 5] = 0.0
-                        if DISSIPATION:
-                            acc[ia, COL_D] = 0.0
+                        store_sums(acc, ia, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, USE_OMEGA, DISSIPATION,
+                                   COL_D)
                         finish(ia, fx, fy, fz, tx, ty, tz, dsum, pos, vel, omg, pos_out, vel_out,
                                omg_out, force, torque, kind, ktab, bc_mask, bc_vel, f_ext, w_aut,
                                damping, diss, dt_kick, dt, f_contact, t_contact, diss_contact,
